@@ -20,7 +20,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    return _not_yet("play")
+    from sparedof.viz.cli import play_command
+
+    return play_command(args)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:

@@ -1,0 +1,1 @@
+"""sparedof's benchmark harness and benchmarks (medians, ratios, never timed tests)."""

@@ -1,0 +1,182 @@
+"""A small benchmark harness: medians over repeats, ratios to a baseline run in the
+same process, and a Markdown table written into ``benchmarks/RESULTS.md``.
+
+Usage::
+
+    from benchmarks.harness import Bench
+    bench = Bench("estimator", "One estimator step, 8-row J")
+    bench.time("plain P, n=7", fn_plain, baseline=True)    # the reference of the group
+    bench.time("UD, n=7", fn_ud)                            # reported as a ratio to it
+    bench.write()                                           # replaces this bench's section
+
+Each measurement calls ``fn`` in batches of ``number`` calls, ``repeat`` times, and
+reports the median time per call (and the spread between quartiles). Ratios are
+against the latest ``baseline=True`` row of the same group.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+RESULTS = Path(__file__).with_name("RESULTS.md")
+
+
+@dataclass
+class Row:
+    group: str
+    label: str
+    median_s: float
+    q1_s: float
+    q3_s: float
+    baseline_s: float | None
+    note: str = ""
+
+    @property
+    def ratio(self) -> float | None:
+        return None if self.baseline_s is None else self.median_s / self.baseline_s
+
+
+def measure(
+    fn: Callable[[], object], repeat: int = 25, number: int | None = None, budget_s: float = 0.4
+) -> tuple[float, float, float]:
+    """Median, first and third quartile of the time of one call of ``fn``, s."""
+    fn()  # warm up (imports, caches, first allocation)
+    if number is None:
+        t0 = time.perf_counter()
+        fn()
+        once = max(time.perf_counter() - t0, 1e-7)
+        number = max(1, min(10_000, int(budget_s / repeat / once)))
+    samples = []
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            samples.append((time.perf_counter() - t0) / number)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    q = statistics.quantiles(samples, n=4) if len(samples) > 1 else [samples[0]] * 3
+    return statistics.median(samples), q[0], q[2]
+
+
+def _fmt(seconds: float) -> str:
+    if seconds < 1e-3:
+        return f"{seconds * 1e6:.1f} µs"
+    if seconds < 1.0:
+        return f"{seconds * 1e3:.2f} ms"
+    return f"{seconds:.2f} s"
+
+
+class Bench:
+    """A named set of measurements that writes one section of RESULTS.md."""
+
+    def __init__(self, name: str, title: str, notes: str = "") -> None:
+        self.name = name
+        self.title = title
+        self.notes = notes
+        self.rows: list[Row] = []
+        self._baselines: dict[str, float] = {}
+
+    def time(
+        self,
+        label: str,
+        fn: Callable[[], object],
+        *,
+        group: str = "",
+        baseline: bool = False,
+        repeat: int = 25,
+        number: int | None = None,
+        note: str = "",
+    ) -> Row:
+        """Measure ``fn`` and add a row. Prints the row as it goes."""
+        med, q1, q3 = measure(fn, repeat=repeat, number=number)
+        return self.add(label, med, q1, q3, group=group, baseline=baseline, note=note)
+
+    def add(
+        self,
+        label: str,
+        median_s: float,
+        q1_s: float | None = None,
+        q3_s: float | None = None,
+        *,
+        group: str = "",
+        baseline: bool = False,
+        note: str = "",
+    ) -> Row:
+        """Add a row measured elsewhere (e.g. the wall time of a whole run)."""
+        if baseline:
+            self._baselines[group] = median_s
+        row = Row(
+            group,
+            label,
+            median_s,
+            q1_s if q1_s is not None else median_s,
+            q3_s if q3_s is not None else median_s,
+            self._baselines.get(group),
+            note,
+        )
+        self.rows.append(row)
+        ratio = f"  x{row.ratio:.2f}" if row.ratio is not None else ""
+        print(
+            f"[{self.name}] {group + ': ' if group else ''}{label}: {_fmt(median_s)}{ratio}",
+            flush=True,
+        )
+        return row
+
+    def markdown(self) -> str:
+        lines = [f"## {self.title}", "", _machine(), ""]
+        if self.notes:
+            lines += [self.notes.strip(), ""]
+        lines += [
+            "| group | case | median | IQR | ratio to baseline | note |",
+            "|---|---|---:|---:|---:|---|",
+        ]
+        for r in self.rows:
+            ratio = (
+                "baseline"
+                if r.baseline_s == r.median_s and r.ratio == 1.0
+                else (f"{r.ratio:.2f}" if r.ratio is not None else "")
+            )
+            lines.append(
+                f"| {r.group} | {r.label} | {_fmt(r.median_s)} | "
+                f"{_fmt(r.q1_s)}–{_fmt(r.q3_s)} | {ratio} | {r.note} |"
+            )
+        return "\n".join(lines) + "\n"
+
+    def write(self, path: Path = RESULTS) -> None:
+        """Replace (or append) this bench's section of RESULTS.md."""
+        begin, end = f"<!-- bench:{self.name} -->", f"<!-- /bench:{self.name} -->"
+        text = (
+            path.read_text()
+            if path.exists()
+            else (
+                "# Benchmark results\n\nWritten by `sparedof bench` (the scripts in `benchmarks/`). "
+                "Medians over repeats; ratios are against the baseline row of the same group, "
+                "measured in the same process.\n\n"
+            )
+        )
+        block = f"{begin}\n{self.markdown()}{end}"
+        if begin in text and end in text:
+            head, rest = text.split(begin, 1)
+            _, tail = rest.split(end, 1)
+            text = head + block + tail
+        else:
+            text = text.rstrip("\n") + "\n\n" + block + "\n"
+        path.write_text(text)
+
+
+def _machine() -> str:
+    return (
+        f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}, {time.strftime('%Y-%m-%d')}."
+    )
