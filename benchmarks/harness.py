@@ -160,7 +160,8 @@ class Bench:
             path.read_text()
             if path.exists()
             else (
-                "# Benchmark results\n\nWritten by `sparedof bench` (the scripts in `benchmarks/`). "
+                "# Benchmark results\n\nWritten by `sparedof bench` "
+                "(the scripts in `benchmarks/`). "
                 "Medians over repeats; ratios are against the baseline row of the same group, "
                 "measured in the same process.\n\n"
             )
