@@ -1,0 +1,26 @@
+"""Shared fixtures: the two robots (built once per session) and a seeded generator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sparedof.robot import Robot
+
+
+@pytest.fixture(scope="session")
+def arm4dof() -> Robot:
+    """sparedof's 4-DOF arm (robots/arm4dof). Treat it as read-only: it is shared."""
+    return Robot.load("arm4dof")
+
+
+@pytest.fixture(scope="session")
+def panda() -> Robot:
+    """The Franka Panda from example-robot-data, fingers locked (7 DoF). Read-only."""
+    return Robot.load("panda")
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    """A freshly seeded generator per test, so tests do not depend on their order."""
+    return np.random.default_rng(20261212)
