@@ -1,0 +1,49 @@
+"""Free spaces: the joint directions a level leaves to the levels below it.
+
+Every basis here is orthonormal, (n, r), and every new free space lies exactly
+inside the previous one (it is Z_{k-1} times something), so a lower level can
+never leak into a higher level's task, whatever the tolerances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def rank_of(s: np.ndarray, rtol: float, atol: float) -> int:
+    """Number of singular values above max(rtol·σ_max, atol)."""
+    if s.size == 0:
+        return 0
+    tol = max(rtol * float(s[0]), atol)
+    r = 0
+    for x in s:  # s is sorted descending and short (≤ n)
+        if x > tol:
+            r += 1
+        else:
+            break
+    return r
+
+
+def null_from_svd(Z: np.ndarray | None, Vt: np.ndarray, rank: int) -> np.ndarray:
+    """Z · null(A) from the full SVD A = U S Vᵀ of A = J Z (Z None means the identity)."""
+    N = Vt[rank:].T
+    return np.ascontiguousarray(N) if Z is None else Z @ N
+
+
+def intersect(Z: np.ndarray | None, N: np.ndarray, cos_tol: float = 1e-6) -> np.ndarray:
+    """span(Z) ∩ span(N) for orthonormal bases, from the principal angles.
+
+    The directions of span(Z) whose principal angle to span(N) has
+    cos θ > 1 − ``cos_tol`` form the intersection. The result is Z·U_sel, so it
+    lies exactly in span(Z). Z None means the identity (then the result is N).
+    """
+    n = N.shape[0]
+    if N.shape[1] == 0:
+        return np.zeros((n, 0))
+    if Z is None:
+        return np.array(N, dtype=float)
+    if Z.shape[1] == 0:
+        return np.zeros((n, 0))
+    U, c, _ = np.linalg.svd(Z.T @ N, full_matrices=False)
+    k = int(np.count_nonzero(c > 1.0 - cos_tol))
+    return Z @ U[:, :k]

@@ -1,0 +1,38 @@
+"""Damped and truncated least squares from one SVD per level.
+
+For A = J_k Z_{k-1} (m × r) with A = U S Vᵀ, the level's step is
+w = V diag(σ/(σ² + λ²)) Uᵀ b on the σ above the rank tolerance (the others are
+truncated: they neither count in the rank nor receive a command). The same SVD
+gives the level's rank, singular values and null space Vt[rank:].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def damped_solve(
+    U: np.ndarray, s: np.ndarray, Vt: np.ndarray, rank: int, b: np.ndarray, damping: float
+) -> np.ndarray:
+    """w = A⁺_λ b from A's SVD, truncated to ``rank`` (λ in task units per rad)."""
+    if rank == 0:
+        return np.zeros(Vt.shape[1])
+    sr = s[:rank]
+    coef = (U[:, :rank].T @ b) * (sr / (sr * sr + damping * damping))
+    return Vt[:rank].T @ coef
+
+
+def saturate(v: np.ndarray, v_max: np.ndarray) -> float:
+    """Scale ``v`` in place so that |v_i| ≤ v_max_i for all i; return the factor (≤ 1).
+
+    Scaling the whole command keeps its direction, hence the priorities between
+    the tasks; only its speed is reduced.
+    """
+    scale = 1.0
+    for vi, mi in zip(v, v_max, strict=True):
+        a = abs(float(vi))
+        if a * scale > mi:
+            scale = mi / a
+    if scale < 1.0:
+        v *= scale
+    return scale

@@ -1,0 +1,344 @@
+"""The priority stack: levels of tasks, resolved by null-space projection or by a
+hierarchical QP.
+
+Level k acts only in the free space Z_{k-1} left by the levels above (Z_0 = I):
+
+- pinv: v_k = v_{k-1} + Z_{k-1} (J_k Z_{k-1})⁺_λ (K_k e_k − J_k v_{k-1});
+- qp: v_k = v_{k-1} + Z_{k-1} w*, w* = argmin ‖J_k Z_{k-1} w − r_k‖² + λ²‖w‖²
+  subject to the joint limits on v (hard inequalities).
+
+After a level whose tasks report a null space N (adaptive tasks), the free space is
+span(Z_{k-1}) ∩ span(N); after a model level it is Z_{k-1}·null(J_k Z_{k-1}), from
+the same SVD that gives the level's rank, singular values and (pinv) its step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sparedof.errors import ConfigurationError, ShapeError, SolverNotFound
+from sparedof.resolve.free_space import intersect, null_from_svd, rank_of
+from sparedof.resolve.pinv import damped_solve, saturate
+from sparedof.tasks.base import State, Task, check_positive
+from sparedof.tasks.joint_limits import JointLimits, as_limits
+
+SOLVERS = ("pinv", "qp")
+
+
+class Level:
+    """One priority level: several tasks with weights, stacked (rows scaled by √w).
+
+    Args:
+        tasks: the tasks of the level.
+        weights: one weight > 0 per task (default: each task's ``weight``).
+        name: name of the level in reports (default: the task names joined by '+').
+    """
+
+    def __init__(
+        self,
+        tasks: Sequence[Task],
+        weights: Sequence[float] | None = None,
+        name: str | None = None,
+    ) -> None:
+        tasks = list(tasks)
+        if not tasks:
+            raise ConfigurationError("a Level needs at least one task")
+        for t in tasks:
+            if not isinstance(t, Task):
+                raise ConfigurationError(f"Level: expected Task objects, got {t!r}")
+        if weights is None:
+            w = [t.weight for t in tasks]
+        else:
+            w = [check_positive("Level: weight", x) for x in weights]
+            if len(w) != len(tasks):
+                raise ConfigurationError(
+                    f"Level: {len(tasks)} tasks but {len(w)} weights; give one weight per task"
+                )
+        self.tasks: tuple[Task, ...] = tuple(tasks)
+        self.weights: tuple[float, ...] = tuple(w)
+        self._sqrt_w = tuple(float(np.sqrt(x)) for x in w)
+        self.name = name or "+".join(t.name for t in tasks)
+        # damping of the stacked problem: the largest of the (weighted) task dampings
+        self.damping = max(s * t.damping for s, t in zip(self._sqrt_w, self.tasks, strict=True))
+        self._J: np.ndarray | None = None
+        self._r: np.ndarray | None = None
+
+    def assemble(self, state: State) -> tuple[np.ndarray, np.ndarray, list[np.ndarray] | None]:
+        """Stacked (J, r = √w K e, null spaces N of the adaptive tasks or None).
+
+        J and r are reused buffers (reallocated only if the row count changes).
+        """
+        n = state.q.shape[0]
+        if len(self.tasks) == 1:
+            t = self.tasks[0]
+            J = np.asarray(t.jacobian(state), dtype=float)
+            e = np.asarray(t.error(state), dtype=float)
+            _check_task(t, J, e, n)
+            s = self._sqrt_w[0]
+            r = e * (s * t.gain)
+            if s != 1.0:
+                J = J * s
+            N = t.null_space(state)
+            return J, r, None if N is None else [N]
+        blocks = []
+        nulls: list[np.ndarray] = []
+        for t in self.tasks:
+            J = np.asarray(t.jacobian(state), dtype=float)
+            e = np.asarray(t.error(state), dtype=float)
+            _check_task(t, J, e, n)
+            blocks.append((J, e, t))
+            N = t.null_space(state)
+            if N is not None:
+                nulls.append(N)
+        m = sum(b[0].shape[0] for b in blocks)
+        Jb, rb = self._J, self._r
+        if Jb is None or rb is None or Jb.shape != (m, n):
+            Jb, rb = np.zeros((m, n)), np.zeros(m)
+            self._J, self._r = Jb, rb
+        i = 0
+        for (J, e, t), s in zip(blocks, self._sqrt_w, strict=True):
+            k = J.shape[0]
+            np.multiply(J, s, out=Jb[i : i + k])
+            np.multiply(e, s * t.gain, out=rb[i : i + k])
+            i += k
+        if nulls and len(nulls) < len(self.tasks):
+            # mixed level: the model tasks' own null space joins the intersection
+            model_rows = np.vstack(
+                [
+                    J * s
+                    for (J, _, t), s in zip(blocks, self._sqrt_w, strict=True)
+                    if t.null_space(state) is None
+                ]
+            )
+            _, sv, Vt = np.linalg.svd(model_rows, full_matrices=True)
+            nulls.append(Vt[rank_of(sv, 1e-6, 1e-9) :].T)
+        return Jb, rb, nulls or None
+
+    def __repr__(self) -> str:
+        return f"Level({[t.name for t in self.tasks]}, weights={list(self.weights)})"
+
+
+def _check_task(t: Task, J: np.ndarray, e: np.ndarray, n: int) -> None:
+    if J.ndim != 2 or J.shape[1] != n:
+        raise ShapeError(f"task {t.name!r}: jacobian", f"(m, {n})", J.shape)
+    if e.shape != (J.shape[0],):
+        raise ShapeError(f"task {t.name!r}: error", f"({J.shape[0]},)", e.shape)
+
+
+@dataclass(frozen=True)
+class LevelReport:
+    """What one level did in the last solve.
+
+    Attributes:
+        name: level name.
+        rank: rank of J_k Z_{k-1} (singular values above the tolerance).
+        singular_values: singular values of J_k Z_{k-1}, descending.
+        free_space: Z_k, the (n, r_k) orthonormal basis left to the levels below.
+        velocity: v_k, the joint velocity after this level, rad/s.
+        adaptive: True if the free space came from the tasks' own null spaces.
+    """
+
+    name: str
+    rank: int
+    singular_values: np.ndarray
+    free_space: np.ndarray
+    velocity: np.ndarray
+    adaptive: bool
+
+    @property
+    def projector(self) -> np.ndarray:
+        """Z_k Z_kᵀ, the orthogonal projector onto the free space, (n, n)."""
+        return self.free_space @ self.free_space.T
+
+
+class Stack:
+    """An ordered list of priority levels and a resolution method.
+
+    Args:
+        levels: tasks or :class:`Level` objects, highest priority first.
+        limits: a JointLimits or a list of them (hard constraints in qp; avoidance
+            task plus saturation in pinv).
+        solver: ``"pinv"`` or ``"qp"``.
+        qp_solver: any installed qpsolvers solver name (``"osqp"`` by default).
+        rtol: rank tolerance relative to σ_max.
+        atol: absolute rank tolerance, task units per rad.
+        osqp_workspace: with ``qp_solver="osqp"``, keep one OSQP workspace per level
+            and update it between steps instead of going through qpsolvers' per-call
+            setup. ``build_qp`` returns the same problem either way.
+        qp_options: extra keyword arguments for the QP solver.
+    """
+
+    def __init__(
+        self,
+        levels: Sequence[Task | Level],
+        limits: JointLimits | Sequence[JointLimits] | None = None,
+        solver: str = "pinv",
+        qp_solver: str = "osqp",
+        *,
+        rtol: float = 1e-6,
+        atol: float = 1e-9,
+        osqp_workspace: bool = True,
+        qp_options: dict[str, Any] | None = None,
+    ) -> None:
+        if solver not in SOLVERS:
+            raise SolverNotFound(str(solver), SOLVERS, context="Stack(solver=...)")
+        items = list(levels)
+        if not items:
+            raise ConfigurationError("a Stack needs at least one level")
+        self.levels: list[Level] = []
+        for item in items:
+            if isinstance(item, Level):
+                self.levels.append(item)
+            elif isinstance(item, Task):
+                self.levels.append(Level([item]))
+            else:
+                raise ConfigurationError(f"Stack: expected Task or Level, got {item!r}")
+        names = [t.name for lv in self.levels for t in lv.tasks]
+        dup = sorted({x for x in names if names.count(x) > 1})
+        if dup:
+            raise ConfigurationError(f"Stack: task names must be unique, repeated: {dup}")
+        self.limits = as_limits(limits)
+        self.solver = solver
+        self.qp_solver = qp_solver
+        if solver == "qp":
+            from sparedof.resolve.qp import check_solver
+
+            check_solver(qp_solver)
+        self.rtol = check_positive("rtol", rtol, allow_zero=True)
+        self.atol = check_positive("atol", atol, allow_zero=True)
+        self.osqp_workspace = bool(osqp_workspace)
+        self.qp_options = dict(qp_options or {})
+        self._avoid = (
+            Level([lim.avoidance for lim in self.limits], name="limits") if self.limits else None
+        )
+        self.report: list[LevelReport] = []
+        self.saturation = 1.0
+        self._last: tuple[float, bytes] | None = None
+        self._qp: Any = None  # sparedof.resolve.qp.HierarchicalQP, built on first use
+
+    @property
+    def tasks(self) -> list[Task]:
+        """Every task of the stack, highest priority first (limits not included)."""
+        return [t for lv in self.levels for t in lv.tasks]
+
+    def task(self, name: str) -> Task:
+        """The task of that name; NameNotFound lists the names."""
+        from sparedof.errors import NameNotFound
+
+        for t in self.tasks:
+            if t.name == name:
+                return t
+        raise NameNotFound(name, [t.name for t in self.tasks], context="this stack")
+
+    # ----------------------------------------------------------------- solve
+    def observe(self, state: State) -> None:
+        """Let every task observe ``state`` once (a repeated state is not observed twice)."""
+        q = np.asarray(state.q, dtype=float)
+        if q.ndim != 1:
+            raise ShapeError("state.q", "(n,)", q.shape)
+        key = (float(state.t), q.tobytes())
+        if key == self._last:
+            return
+        for lv in self.levels:
+            for t in lv.tasks:
+                t.observe(state)
+        self._last = key
+
+    def _bounds(self, q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
+        if not self.limits:
+            return None
+        lb, ub = self.limits[0].bounds(q, dt)
+        if len(self.limits) == 1:
+            return lb, ub
+        lb, ub = lb.copy(), ub.copy()
+        for lim in self.limits[1:]:
+            lo, hi = lim.bounds(q, dt)
+            np.maximum(lb, lo, out=lb)
+            np.minimum(ub, hi, out=ub)
+        np.minimum(lb, ub, out=lb)  # conflicting limit sets: keep the QP feasible
+        return lb, ub
+
+    def solve(self, state: State, dt: float) -> np.ndarray:
+        """Joint velocity command for this control step, (n,), rad/s | m/s."""
+        dt = check_positive("dt", dt)
+        self.observe(state)
+        if self.solver == "pinv":
+            return self._solve_pinv(state)
+        return self._qp_engine().solve(state, dt)
+
+    def _level_step(
+        self, level: Level, state: State, Z: np.ndarray | None, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, Any]:
+        """(A = J Z, b = r − J v, U, s, Vt, rank, nulls) of one level."""
+        J, r, nulls = level.assemble(state)
+        A = J if Z is None else J @ Z
+        b = r - J @ v
+        U, s, Vt = np.linalg.svd(A, full_matrices=True)
+        rank = rank_of(s, self.rtol, self.atol)
+        return A, b, U, s, Vt, rank, nulls
+
+    def _free_space(
+        self, Z: np.ndarray | None, Vt: np.ndarray, rank: int, nulls: list[np.ndarray] | None
+    ) -> np.ndarray:
+        if nulls is None:
+            return null_from_svd(Z, Vt, rank)
+        F = Z
+        for N in nulls:
+            F = intersect(F, N)
+        return F if F is not None else np.eye(Vt.shape[1])
+
+    def _solve_pinv(self, state: State) -> np.ndarray:
+        q = state.q
+        n = q.shape[0]
+        v = np.zeros(n)
+        Z: np.ndarray | None = None  # None stands for the identity
+        report = []
+        levels = self.levels if self._avoid is None else [*self.levels, self._avoid]
+        for level in levels:
+            r_free = n if Z is None else Z.shape[1]
+            if r_free == 0:
+                report.append(_empty_report(level, n, v))
+                continue
+            _, b, U, s, Vt, rank, nulls = self._level_step(level, state, Z, v)
+            w = damped_solve(U, s, Vt, rank, b, level.damping)
+            v = v + (w if Z is None else Z @ w)
+            Z = self._free_space(Z, Vt, rank, nulls)
+            report.append(LevelReport(level.name, rank, s, Z, v, nulls is not None))
+        self.saturation = 1.0
+        if self.limits:
+            vmax = self.limits[0].v_max
+            if len(self.limits) > 1:
+                vmax = np.minimum.reduce([lim.v_max for lim in self.limits])
+            self.saturation = saturate(v, vmax)
+        self.report = report
+        return v
+
+    # ------------------------------------------------------------------- qp
+    def _qp_engine(self) -> Any:
+        if self.solver != "qp":
+            raise ConfigurationError("build_qp needs a Stack(solver='qp')")
+        if self._qp is None:
+            from sparedof.resolve.qp import HierarchicalQP
+
+            self._qp = HierarchicalQP(self)
+        return self._qp
+
+    def build_qp(self, state: State, dt: float, level: int = 0) -> Any:
+        """The ``qpsolvers.Problem`` of level ``level`` (0 = highest) at this state.
+
+        The levels above are solved first (their optimum fixes v_{k-1} and Z_{k-1}).
+        The problem's variable is the reduced w, with v = v_{k-1} + Z_{k-1} w.
+        """
+        dt = check_positive("dt", dt)
+        if not 0 <= level < len(self.levels):
+            raise ConfigurationError(f"level must be in 0..{len(self.levels) - 1}, got {level}")
+        self.observe(state)
+        return self._qp_engine().build(state, dt, level)
+
+
+def _empty_report(level: Level, n: int, v: np.ndarray) -> LevelReport:
+    return LevelReport(level.name, 0, np.zeros(0), np.zeros((n, 0)), v, False)

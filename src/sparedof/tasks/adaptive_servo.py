@@ -1,0 +1,174 @@
+"""AdaptiveVisualServo: feature tracking with a Jacobian estimated online.
+
+The task never reads a robot model. It sees a measurement function
+``sensor(state) -> x`` (the simulator's projects Pinocchio points through
+cameras, a real robot's reads a tracker) and the joint encoders; it feeds the
+estimator with (Δθ, Δx) only. The estimator's detected redundant directions are
+the task's null space: the joint directions it spares to the tasks below.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.log import Detection
+from sparedof.tasks.base import State, Task, as_vector
+
+Sensor = Callable[[State], Any]
+Target = Callable[[float], Any]
+
+
+class AdaptiveVisualServo(Task):
+    """Image-feature servo, e = x_d(t) − x, with the Jacobian estimated from (Δθ, Δx).
+
+    Args:
+        sensor: ``sensor(state) -> x`` (m,), px: any measurement function.
+        target: ``target(t) -> x_d`` (m,), px; or a constant (m,) vector.
+        estimator: a ``JacobianEstimator`` (or anything with its interface:
+            ``update(dtheta, dx)``, ``J``, ``redundant_directions``, ``rank``,
+            ``detections``). If None, one is built from ``J0``, ``rho``, ``detector``.
+        gain: K, 1/s.
+        damping: λ of the damped least squares, px/rad. About 20 px/rad keeps a
+            small singular value of a not-yet-truncated estimate from becoming a
+            huge command (see ERRATA, "Damping").
+        J0: (m, n) initial estimate, px/rad (when ``estimator`` is None), e.g. the
+            paper's deliberately wrong 100·[I; I].
+        rho: forgetting factor in (0, 1] (when ``estimator`` is None).
+        detector: the estimator's redundancy detector (when ``estimator`` is None).
+        weight: weight inside a level.
+        name: task name.
+
+    Attributes:
+        detections: the detection events seen so far, with their control time.
+    """
+
+    def __init__(
+        self,
+        sensor: Sensor,
+        target: Target | np.ndarray | Any,
+        estimator: Any = None,
+        *,
+        gain: float = 1.0,
+        damping: float = 20.0,
+        J0: Any = None,
+        rho: float = 0.8,
+        detector: Any = "gap",
+        weight: float = 1.0,
+        name: str = "servo",
+    ) -> None:
+        super().__init__(name, gain, weight, damping)
+        if not callable(sensor):
+            raise ConfigurationError(f"{name}: sensor must be callable state -> x, got {sensor!r}")
+        if estimator is None:
+            if J0 is None:
+                raise ConfigurationError(f"{name}: give an estimator or an initial Jacobian J0")
+            from sparedof.estimation import JacobianEstimator
+
+            estimator = JacobianEstimator(np.asarray(J0, dtype=float), rho=rho, detector=detector)
+        elif J0 is not None:
+            raise ConfigurationError(f"{name}: give an estimator or J0, not both")
+        self.estimator = estimator
+        m, n = np.shape(estimator.J)
+        self.m, self.n = int(m), int(n)
+        if callable(target):
+            self._target: Target = target
+        else:
+            x_d = as_vector(f"{name}: target", target, self.m)
+            self._target = lambda t: x_d
+        self._sensor = sensor
+        self.detections: list[Detection] = []
+        self.step = 0
+        self._q_prev: np.ndarray | None = None
+        self._x_prev: np.ndarray | None = None
+        self._t_obs: float | None = None
+        self._x = np.zeros(self.m)
+        self._x_d = np.zeros(self.m)
+        self._e = np.zeros(self.m)
+        self._n_events = len(estimator.detections)
+        self.accepted = False
+
+    @property
+    def size(self) -> int:
+        return self.m
+
+    def _measure(self, state: State) -> tuple[np.ndarray, np.ndarray]:
+        x = np.asarray(self._sensor(state), dtype=float)
+        if x.shape != (self.m,):
+            raise ShapeError(f"{self.name}: sensor(state)", f"({self.m},)", x.shape)
+        x_d = np.asarray(self._target(state.t), dtype=float)
+        if x_d.shape != (self.m,):
+            raise ShapeError(f"{self.name}: target(t)", f"({self.m},)", x_d.shape)
+        return x, x_d
+
+    def observe(self, state: State) -> None:
+        """Measure x, feed the estimator with (Δθ, Δx), store e = x_d(t) − x.
+
+        A second call at the same time stamp does not update the estimator again.
+        """
+        q = state.q
+        if q.shape != (self.n,):
+            raise ShapeError(f"{self.name}: state.q", f"({self.n},)", q.shape)
+        if self._t_obs is not None and state.t == self._t_obs:
+            return
+        x, x_d = self._measure(state)
+        if self._q_prev is not None and self._x_prev is not None:
+            self.accepted = bool(self.estimator.update(q - self._q_prev, x - self._x_prev))
+            events = self.estimator.detections
+            for ev in events[self._n_events :]:
+                self.detections.append(
+                    Detection(
+                        task=self.name,
+                        step=self.step,
+                        t=float(state.t),
+                        kind=str(getattr(ev, "kind", "detect")),
+                        directions=np.array(ev.directions, dtype=float),
+                    )
+                )
+            self._n_events = len(events)
+        self._q_prev = np.array(q, dtype=float)
+        self._x_prev = x
+        self._t_obs = float(state.t)
+        self._x[:] = x
+        self._x_d[:] = x_d
+        np.subtract(x_d, x, out=self._e)
+        self.step += 1
+
+    def error(self, state: State) -> np.ndarray:
+        """x_d(t) − x, px (measured at ``observe``; measured afresh at another time)."""
+        if self._t_obs is not None and state.t == self._t_obs:
+            return self._e
+        x, x_d = self._measure(state)
+        return x_d - x
+
+    def jacobian(self, state: State) -> np.ndarray:
+        """The estimate Ĵ (truncated to its latched rank after a detection), px/rad."""
+        return np.asarray(self.estimator.J)
+
+    def null_space(self, state: State) -> np.ndarray:
+        """The detected redundant directions (n, k); n×0 before any detection."""
+        N = np.asarray(self.estimator.redundant_directions)
+        if N.ndim != 2:  # an estimator that reports nothing spares nothing
+            return np.zeros((self.n, 0))
+        return N
+
+    def metrics(self) -> dict[str, Any]:
+        """x, x_d, error (px), sigma (singular values of Ĵ), d (UD pivots), rank."""
+        est = self.estimator
+        sigma = getattr(est, "singular_values", None)
+        if sigma is None:
+            sigma = np.linalg.svd(np.asarray(est.J), compute_uv=False)
+        out: dict[str, Any] = {
+            "x": self._x.copy(),
+            "x_d": self._x_d.copy(),
+            "error": self._e.copy(),
+            "sigma": np.array(sigma, dtype=float),
+            "rank": int(est.rank),
+        }
+        d = getattr(est, "d", None)
+        if d is not None:
+            out["d"] = np.array(d, dtype=float)
+        return out

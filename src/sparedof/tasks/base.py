@@ -1,0 +1,198 @@
+"""The task contract: a task is an error and a Jacobian at the current state.
+
+A task reads a :class:`State` (time and joint encoders, nothing else), and gives
+
+- ``error(state)``: e = x_d − x, in task units (px, m, rad ...);
+- ``jacobian(state)``: dx/dq, so that v = J⁺ K e reduces e;
+- ``null_space(state)``: ``None`` for a model task (the stack derives the free
+  space from the Jacobian), or the (n, k) orthonormal basis of the joint
+  directions the task found it does not need (adaptive tasks; k may be 0);
+- ``metrics()``: what the run log records for the task.
+
+``observe(state)`` is called once per control step before the others; adaptive
+tasks update their estimator there.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError, check_shape
+
+
+@dataclass(frozen=True)
+class State:
+    """What a controller may read: time and joint encoders, nothing else.
+
+    Attributes:
+        t: time, s.
+        q: (n,) joint positions, rad | m.
+    """
+
+    t: float
+    q: np.ndarray
+
+
+def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
+    """Return ``float(value)``; raise ConfigurationError unless it is > 0 (or >= 0)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"{name} must be a number, got {value!r}") from exc
+    ok = (x >= 0.0 if allow_zero else x > 0.0) and np.isfinite(x)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ConfigurationError(f"{name} must be finite and {bound}, got {value!r}")
+    return x
+
+
+def as_vector(name: str, value: Any, n: int | None = None) -> np.ndarray:
+    """A finite float vector (a fresh copy); ShapeError / NonFiniteError otherwise."""
+    a = np.array(value, dtype=float)
+    check_shape(name, a, (n,))
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteError(f"{name} holds non-finite values: {a.tolist()}")
+    return a
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """Mark ``a`` read-only and return it."""
+    a.flags.writeable = False
+    return a
+
+
+class Task:
+    """Base class of every task.
+
+    Attributes:
+        name: unique name (the key of the task in the run log).
+        gain: K, 1/s. The stack asks for a task velocity K e.
+        weight: relative weight inside a :class:`~sparedof.resolve.Level`.
+        damping: λ of the damped least squares, in task units per rad.
+    """
+
+    name: str
+    gain: float
+    weight: float
+    damping: float
+
+    def __init__(
+        self, name: str, gain: float = 1.0, weight: float = 1.0, damping: float = 1e-3
+    ) -> None:
+        self.name = str(name)
+        self.gain = check_positive(f"{name}: gain", gain, allow_zero=True)
+        self.weight = check_positive(f"{name}: weight", weight)
+        self.damping = check_positive(f"{name}: damping", damping, allow_zero=True)
+
+    @property
+    def size(self) -> int | None:
+        """Number of task rows m, if known before the first call (else None)."""
+        return None
+
+    def observe(self, state: State) -> None:
+        """Called once per control step, before ``error`` and ``jacobian``."""
+
+    def error(self, state: State) -> np.ndarray:
+        """e = x_d − x at ``state``, (m,), task units."""
+        raise NotImplementedError
+
+    def jacobian(self, state: State) -> np.ndarray:
+        """dx/dq at ``state``, (m, n), task units per rad."""
+        raise NotImplementedError
+
+    def null_space(self, state: State) -> np.ndarray | None:
+        """None: the stack derives the free space from ``jacobian`` (model tasks)."""
+        return None
+
+    def metrics(self) -> dict[str, Any]:
+        """Quantities the run log records for this task at each step."""
+        return {}
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(name={self.name!r}, gain={self.gain})"
+
+
+ArrayOrFn = np.ndarray | Callable[[State], Any]
+
+
+class LinearTask(Task):
+    """A task with a given Jacobian and error: constants or functions of the state.
+
+    Handy for tests and for users with their own kinematics.
+
+    Args:
+        jacobian: (m, n) array, or ``f(state) -> (m, n)``.
+        error: (m,) array, or ``f(state) -> (m,)``; e = x_d − x. Default 0.
+        null_space: None (model task), or an (n, k) basis / ``f(state) -> (n, k)``
+            to act like an adaptive task that reports its own redundancy.
+        gain: K, 1/s.
+        weight: weight inside a level.
+        damping: λ, task units per rad.
+        name: task name.
+    """
+
+    def __init__(
+        self,
+        jacobian: ArrayOrFn,
+        error: ArrayOrFn | None = None,
+        *,
+        null_space: ArrayOrFn | None = None,
+        gain: float = 1.0,
+        weight: float = 1.0,
+        damping: float = 1e-3,
+        name: str = "linear",
+    ) -> None:
+        super().__init__(name, gain, weight, damping)
+        if callable(jacobian):
+            self._J: ArrayOrFn = jacobian
+            m: int | None = None
+        else:
+            J = np.array(jacobian, dtype=float)
+            check_shape(f"{name}: jacobian", J, (None, None))
+            self._J = read_only(J)
+            m = J.shape[0]
+        if error is None:
+            self._e: ArrayOrFn | None = None
+        elif callable(error):
+            self._e = error
+        else:
+            self._e = read_only(as_vector(f"{name}: error", error, m))
+            m = self._e.shape[0]
+        if null_space is None or callable(null_space):
+            self._N: ArrayOrFn | None = null_space
+        else:
+            N = np.array(null_space, dtype=float)
+            check_shape(f"{name}: null_space", N, (None, None))
+            self._N = read_only(N)
+        self._m = m
+
+    @property
+    def size(self) -> int | None:
+        return self._m
+
+    def jacobian(self, state: State) -> np.ndarray:
+        J = self._J(state) if callable(self._J) else self._J
+        return np.asarray(J, dtype=float)
+
+    def error(self, state: State) -> np.ndarray:
+        if self._e is None:
+            m = self.jacobian(state).shape[0]
+            return np.zeros(m)
+        e = self._e(state) if callable(self._e) else self._e
+        return np.asarray(e, dtype=float)
+
+    def null_space(self, state: State) -> np.ndarray | None:
+        if self._N is None:
+            return None
+        N = self._N(state) if callable(self._N) else self._N
+        N = np.asarray(N, dtype=float)
+        if N.ndim != 2 or N.shape[0] != state.q.shape[0]:
+            raise ShapeError(f"{self.name}: null_space", f"({state.q.shape[0]}, k)", N.shape)
+        return N
+
+    def metrics(self) -> dict[str, Any]:
+        return {}
