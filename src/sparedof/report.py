@@ -1,0 +1,257 @@
+"""Run summaries: what a run achieved, per task, and the table ``sparedof`` prints.
+
+Everything here reads a :class:`~sparedof.log.Log` only (the sim stores in
+``log.meta`` what the report needs: ``report`` (primary task, joint goals, RMS
+window), ``final`` (per adaptive task, the detected and the true null space at the
+end of the run) and ``wall_time_s``), so a saved run can be summarised again later.
+
+Per task (``summary["tasks"][name]``):
+
+- ``rms_error``: RMS of the task error over t >= ``after_s`` and over its components
+  (px for a visual servo, rad for a posture), None if the run is shorter;
+- ``final_error_norm``: ‖e‖ at the last step;
+- ``redundancy`` (tasks that detect it): ``count`` (redundant directions at the end),
+  ``first_detection_s``, ``detection_times_s`` (every "detect" event), ``events``
+  (detections and releases), ``true_count`` and ``null_angle_deg``: the largest
+  principal angle between the detected null space at the end of the run and the
+  true one from Pinocchio (None when nothing was detected).
+
+A run's summary adds ``dt``, ``steps``, ``duration_s``, ``wall_time_s``, the primary
+task's ``rms_image_error_px`` and ``redundancy`` hoisted to the top, and per joint goal
+``<key>_final`` and ``<key>_settle_time_s`` (first time after which the joint stays
+within ``tol`` of the target to the end; None if it never does). See docs/summary.md.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from sparedof.log import Log
+
+__all__ = [
+    "format_table",
+    "principal_angle_deg",
+    "rms_after",
+    "settle_time",
+    "summarize",
+    "summarize_run",
+]
+
+
+def principal_angle_deg(a: np.ndarray, b: np.ndarray) -> float | None:
+    """Largest principal angle between span(a) and span(b), degrees.
+
+    Args:
+        a: (n, k) basis (orthonormalised here).
+        b: (n, l) basis.
+
+    Returns:
+        The angle in [0, 90]; 90 when the dimensions differ (one subspace has a
+        direction orthogonal to the other); None if either is empty.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if a.ndim != 2 or b.ndim != 2 or a.shape[1] == 0 or b.shape[1] == 0:
+        return None
+    qa, _ = np.linalg.qr(a)
+    qb, _ = np.linalg.qr(b)
+    if qa.shape[1] != qb.shape[1]:
+        return 90.0
+    s = np.linalg.svd(qa.T @ qb, compute_uv=False)
+    return float(np.degrees(np.arccos(np.clip(s.min(), -1.0, 1.0))))
+
+
+def rms_after(t: np.ndarray, e: np.ndarray, after_s: float) -> float | None:
+    """RMS of ``e`` (K, m) over the steps with t >= after_s and over its components."""
+    e = np.asarray(e, dtype=float)
+    mask = np.asarray(t) >= after_s - 1e-12
+    if not mask.any():
+        return None
+    sel = e[mask]
+    sel = sel[np.all(np.isfinite(sel.reshape(sel.shape[0], -1)), axis=1)]
+    if sel.size == 0:
+        return None
+    return float(np.sqrt(np.mean(sel**2)))
+
+
+def settle_time(t: np.ndarray, y: np.ndarray, target: float, tol: float) -> float | None:
+    """First time from which |y − target| <= tol to the end of the run, s; None if never."""
+    inside = np.abs(np.asarray(y, dtype=float) - target) <= tol
+    if inside.size == 0 or not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    k = 0 if outside.size == 0 else int(outside[-1]) + 1
+    return float(t[k])
+
+
+def _joint_index(log: Log, joint: str | int) -> int:
+    if isinstance(joint, str):
+        from sparedof.errors import JointNotFound
+
+        if joint not in log.joint_names:
+            raise JointNotFound(joint, log.joint_names, context="this log")
+        return log.joint_names.index(joint)
+    return int(joint)
+
+
+def _task_summary(log: Log, name: str, after_s: float) -> dict[str, Any]:
+    data = log.tasks[name]
+    out: dict[str, Any] = {"rms_error": None, "final_error_norm": None}
+    if "error" in data and len(log):
+        err = np.asarray(data["error"], dtype=float).reshape(len(log), -1)
+        out["rms_error"] = rms_after(log.t, err, after_s)
+        out["final_error_norm"] = float(np.linalg.norm(err[-1]))
+    final = (log.meta.get("final") or {}).get(name)
+    events = log.detections_of(name)
+    if final is not None or events or "rank" in data:
+        detected = np.asarray((final or {}).get("redundant_directions", []), dtype=float)
+        detected = detected.reshape(log.q.shape[1], -1) if detected.size else np.zeros((0, 0))
+        truth_raw = (final or {}).get("true_null_space")
+        truth = None if truth_raw is None else np.asarray(truth_raw, dtype=float)
+        if truth is not None:
+            truth = truth.reshape(log.q.shape[1], -1) if truth.size else None
+        count = int(detected.shape[1]) if detected.size else 0
+        detect_times = [float(d.t) for d in events if d.kind == "detect"]
+        out["redundancy"] = {
+            "count": count,
+            "first_detection_s": detect_times[0] if detect_times else None,
+            "detection_times_s": detect_times,
+            "events": [
+                {"t": float(d.t), "step": int(d.step), "kind": d.kind, "k": _k(d.directions)}
+                for d in events
+            ],
+            "true_count": None if truth_raw is None else (0 if truth is None else truth.shape[1]),
+            "null_angle_deg": (
+                principal_angle_deg(detected, truth)
+                if count and truth is not None
+                else (90.0 if count and truth_raw is not None else None)
+            ),
+        }
+    return out
+
+
+def _k(directions: Any) -> int:
+    d = np.asarray(directions)
+    return int(d.shape[1]) if d.ndim == 2 else 0
+
+
+def summarize_run(log: Log, wall_time_s: float | None = None) -> dict[str, Any]:
+    """The summary of one run (see the module docstring and docs/summary.md)."""
+    spec = log.meta.get("report") or {}
+    after_s = float(spec.get("after_s", 1.0))
+    names = list(log.tasks)
+    primary = spec.get("primary") or (names[0] if names else None)
+    wall = wall_time_s if wall_time_s is not None else log.meta.get("wall_time_s")
+    out: dict[str, Any] = {
+        "label": spec.get("label") or log.meta.get("name"),
+        "description": spec.get("description", ""),
+        "dt": log.dt or log.meta.get("dt"),
+        "steps": len(log),
+        "duration_s": float(log.t[-1] + (log.dt or 0.0)) if len(log) else 0.0,
+        "wall_time_s": None if wall is None else float(wall),
+        "primary_task": primary,
+        "rms_image_error_px": None,
+        "redundancy": None,
+    }
+    if log.meta.get("stopped"):
+        out["stopped"] = log.meta["stopped"]
+    tasks = {name: _task_summary(log, name, after_s) for name in names}
+    if primary in tasks:
+        out["rms_image_error_px"] = tasks[primary]["rms_error"]
+        out["redundancy"] = tasks[primary].get("redundancy")
+    for goal in spec.get("joint_goals", []):
+        j = _joint_index(log, goal["joint"])
+        key = goal.get("key") or (goal["joint"] if isinstance(goal["joint"], str) else f"q{j + 1}")
+        y = log.q[:, j] if len(log) else np.zeros(0)
+        out[f"{key}_final"] = float(y[-1]) if y.size else None
+        out[f"{key}_target"] = float(goal["target"])
+        out[f"{key}_settle_time_s"] = settle_time(
+            log.t, y, float(goal["target"]), float(goal["tol"])
+        )
+        out[f"{key}_closest"] = float(np.min(np.abs(y - goal["target"]))) if y.size else None
+    out["tasks"] = tasks
+    return out
+
+
+def summarize(logs: Mapping[str, Log]) -> dict[str, Any]:
+    """``{run name: run summary}`` for several runs (the ``summary.json`` content)."""
+    return {name: summarize_run(log) for name, log in logs.items()}
+
+
+# --------------------------------------------------------------------------- table
+def _fmt(value: Any, digits: int = 3, unit: str = "") -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "nan"
+        return f"{value:.{digits}f}{unit}"
+    return f"{value}{unit}"
+
+
+def _times(values: Sequence[float]) -> str:
+    if not values:
+        return "none"
+    shown = ", ".join(f"{v:.2f}" for v in values[:3])
+    return shown + (f" (+{len(values) - 3})" if len(values) > 3 else "")
+
+
+def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
+    """The compact table printed by ``sparedof paper`` and ``sparedof run``: one column a run."""
+    runs = list(summary)
+    if not runs:
+        return "(no runs)"
+    rows: list[tuple[str, list[str]]] = []
+    rows.append(("", [str(summary[r].get("label") or r) for r in runs]))
+    rows.append(("redundancy found at (s)", []))
+    rows.append(("redundant directions", []))
+    rows.append(("null-space angle to truth (deg)", []))
+    goal_keys: list[str] = []
+    for r in runs:
+        for k in summary[r]:
+            if k.endswith("_settle_time_s"):
+                base = k[: -len("_settle_time_s")]
+                if base not in goal_keys:
+                    goal_keys.append(base)
+    for base in goal_keys:
+        rows.append((f"final {base} (rad)", []))
+        rows.append((f"{base} settles at (s)", []))
+    rows.append(("RMS image error after 1 s (px)", []))
+    rows.append(("wall time (s)", []))
+    for r in runs:
+        s = summary[r]
+        red = s.get("redundancy") or {}
+        vals = [
+            _times(red.get("detection_times_s", [])) if red else "n/a",
+            _fmt(red.get("count")) if red else "n/a",
+            _fmt(red.get("null_angle_deg"), 2) if red else "n/a",
+        ]
+        for base in goal_keys:
+            target = s.get(f"{base}_target")
+            vals.append(
+                _fmt(s.get(f"{base}_final"), 4)
+                + (f" (goal {target:.4f})" if isinstance(target, float) else "")
+            )
+            settle = s.get(f"{base}_settle_time_s")
+            vals.append("never" if settle is None and f"{base}_final" in s else _fmt(settle, 2))
+        vals.append(_fmt(s.get("rms_image_error_px"), 2))
+        vals.append(_fmt(s.get("wall_time_s"), 2))
+        for i, v in enumerate(vals, start=1):
+            rows[i][1].append(v)
+    w0 = max(len(label) for label, _ in rows)
+    widths = [max(len(cells[j]) for _, cells in rows) for j in range(len(runs))]
+    lines = []
+    for i, (label, cells) in enumerate(rows):
+        line = (
+            label.ljust(w0)
+            + "  "
+            + "  ".join(c.rjust(w) for c, w in zip(cells, widths, strict=True))
+        )
+        lines.append(line.rstrip())
+        if i == 0:
+            lines.append("-" * len(lines[0]))
+    return "\n".join(lines)

@@ -1,0 +1,141 @@
+"""Hosoda & Asada's experiment: a 4-DoF arm finds its own redundancy and spares it.
+
+Two runs, as in the paper's §3.2:
+
+- ``case1``: the adaptive visual servo without redundancy detection. The posture
+  task Q = (θ₃ + π/3)² is in the stack too, below the servo, but the servo never
+  spares anything (its estimate keeps full rank), so the posture gets no room and
+  θ₃ stays away from −π/3.
+- ``case2``: the same servo with detection; once the estimate has converged it
+  finds one redundant direction and spares it, and the posture drives θ₃ to −π/3
+  while the image error stays as small as in case 1.
+
+Setup (paper §3.1 and ERRATA.md): ρ = 0.8, P(0) = I, Ĵ(0) = 100·[I; I], two points
+on the hand seen by two cameras (8 features), the points moving on a circle of
+0.1 m diameter, 5 s a turn, 10 turns; K = 10 1/s, damping 20 px/rad, posture
+gain 1 1/s; sampling period 33 ms (video rate) by default.
+
+    sparedof run tasks/paper_4dof.py --param case=2 --param detector=pivot --param dt=0.01
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sparedof.scenario import JointGoal, Run, Scenario
+
+DESCRIPTION = (
+    "Hosoda & Asada's 4-DoF arm tracking a circle with two cameras: case 1 without "
+    "redundancy detection, case 2 with it and the posture task Q = (θ3 + π/3)²."
+)
+
+PARAMETERS: dict[str, Any] = {
+    "case": "both",  # "1", "2" or "both"
+    "dt": 0.033,  # s, control and camera period
+    "duration": 50.0,  # s, 10 turns of 5 s
+    "detector": "gap",  # redundancy detector of case 2
+    "covariance": "ud",  # "ud" (Bierman) or "plain" (eq. 5)
+    "rho": 0.8,  # forgetting factor
+    "gain": 10.0,  # 1/s, servo gain K
+    "damping": 20.0,  # px/rad, damped least squares of the servo level
+    "posture_gain": 1.0,  # 1/s
+    "theta3_goal": -math.pi / 3,  # rad
+    "solver": "pinv",  # stack resolution
+    "limits": False,  # add joint-limit avoidance (not in the paper)
+    "noise_px": 0.0,  # px, camera noise (std)
+    "quantize_px": 0.0,  # px, pixel grid (0: none)
+    "seed": 0,
+}
+
+CHOICES = {
+    "case": ("1", "2", "both"),
+    "detector": ("gap", "pivot"),
+    "covariance": ("ud", "plain"),
+    "solver": ("pinv", "qp"),
+}
+
+SERVO = "servo"
+POSTURE = "posture"
+THETA3 = "joint3"
+
+
+def _case(params: dict[str, Any], detect: bool) -> Run:
+    from sparedof.estimation import JacobianEstimator
+    from sparedof.features import paper_rig
+    from sparedof.resolve import Stack
+    from sparedof.sim import FeatureSensor, Simulation
+    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
+
+    rig = paper_rig()
+    robot = rig.robot
+    n = robot.nv
+    sensor = FeatureSensor(
+        rig.features,
+        noise_px=params["noise_px"],
+        quantize_px=params["quantize_px"] or None,
+        seed=params["seed"],
+    )
+    estimator = JacobianEstimator(
+        100.0 * np.vstack([np.eye(n), np.eye(n)]),
+        rho=params["rho"],
+        P0=np.eye(n),
+        covariance=params["covariance"],
+        detector=params["detector"] if detect else None,
+    )
+    servo = AdaptiveVisualServo(
+        sensor,
+        rig.target,
+        estimator,
+        gain=params["gain"],
+        damping=params["damping"],
+        name=SERVO,
+    )
+    posture = Posture(
+        robot, {THETA3: params["theta3_goal"]}, gain=params["posture_gain"], name=POSTURE
+    )
+    limits = [JointLimits(robot)] if params["limits"] else []
+    stack = Stack([servo, posture], limits=limits, solver=params["solver"])
+    path = np.array([rig.path(t) for t in np.linspace(0.0, rig.path.period, 121)])
+    name = "case2" if detect else "case1"
+    sim = Simulation(
+        robot,
+        stack,
+        dt=params["dt"],
+        q0=rig.q0,
+        meta={"name": name, "path": path, "case": 2 if detect else 1},
+    )
+    return Run(
+        name=name,
+        simulation=sim,
+        duration=params["duration"],
+        description=(
+            f"case 2: detection ({params['detector']}) + posture"
+            if detect
+            else "case 1: no detection (posture gets no room)"
+        ),
+        primary=SERVO,
+        joint_goals=[JointGoal(THETA3, params["theta3_goal"], tol=0.01, key="theta3")],
+        after_s=1.0,
+        label=name,
+    )
+
+
+def build(params: dict[str, Any]) -> Scenario:
+    """The runs the ``case`` parameter asks for (both by default)."""
+    runs = []
+    if params["case"] in ("1", "both"):
+        runs.append(_case(params, detect=False))
+    if params["case"] in ("2", "both"):
+        runs.append(_case(params, detect=True))
+    return Scenario(runs=runs, name="paper_4dof")
+
+
+def figures(logs: dict[str, Any], out: Path) -> list[Path]:
+    """fig2.png, fig3.png and detection.png (the paper's figures and the detector's view)."""
+    from sparedof.plots.paper import paper_figures
+
+    return paper_figures(logs, out)
