@@ -576,7 +576,7 @@ class Robot:
         J = self._jacobian(q, fid)
         if offset is None:
             return np.array(J[:3])
-        r = self._work.oMf[fid].rotation @ offset  # getFrameJacobian updated oMf[fid]
+        r = self._placement(q, fid).rotation @ offset  # FK is cached: no recomputation
         # v_point = v_origin + w x r = v_origin - [r]x w
         Jw = J[3:]
         out = np.array(J[:3])
