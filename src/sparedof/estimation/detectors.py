@@ -1,0 +1,375 @@
+"""Redundancy detectors: which joint directions the task does not need.
+
+Two detectors share one latch (hysteresis) and release logic (:class:`Detector`):
+
+- :class:`GapDetector` (``"gap"``, the default in sparedof): the singular-value gap
+  of the estimate Ĵ. Rank r is latched when σ_{r+1}/σ_r < ``gap`` (σ sorted
+  descending, r at the smallest such ratio); the candidates are the trailing right
+  singular vectors. ERRATA.md: Ĵ learns J n ≈ 0 while the prior still drives every
+  direction, and forgetting never erases it.
+- :class:`PivotDetector` (``"pivot"``, the paper's, corrected): the *information*
+  pivots 1/d_j of P = U D Uᵀ collapse (the paper's "small d_j" is backwards). The
+  pivots are split at their largest consecutive ratio; if it exceeds ``ratio`` the
+  wound-up pivots are flagged and their columns u_j of U, orthonormalised, are the
+  candidates.
+
+Unknown is not redundant. Both detectors gate their candidates on excitation:
+the estimator accumulates E = Σ Δθ Δθᵀ / |Δθ|² over accepted updates (no
+forgetting; each update adds one unit of trace, so nᵀ E n counts "step-equivalents"
+of excitation along a unit direction n). Within the candidate subspace T, the
+eigen-directions of Tᵀ E T with at least ``min_excitation`` are *redundant*
+(excited, and the estimate learned they do nothing); the rest are *unknown*
+(never excited: Ĵ there is still the prior). Unknown directions are reported
+(:attr:`Detector.unknown_directions`) but never spared: the task keeps them, so a
+lower task cannot move them, and the primary task does not use them either
+(its Ĵ is zero or the prior there). A scenario that wants them can probe them
+(excite them on purpose) until they become known.
+
+Latch and release (hysteresis). Checks run every ``refresh`` accepted updates
+(one SVD of an (m, n) matrix each time; none in between). Once latched:
+
+- the estimator keeps Ĵ truncated, Ĵ (I − N Nᵀ), so it never refills to full rank;
+- at each check the directions are re-estimated from the SVD of the estimate
+  learned since the last truncation (``track=True``): within the trailing
+  subspace of the SVD, the k directions closest to the latched ones. So N follows a
+  configuration-dependent null space;
+- release rule: if at ``release_count`` consecutive checks the estimate learned
+  along N since the last truncation has σ_{r+1}/σ_r > ``release_ratio`` (motion
+  along N produced sensor change that the truncated Ĵ cannot explain), the latch
+  drops (event ``"release"``) and detection can start again after ``min_steps``.
+  ``release_ratio`` sits well above ``gap``; together with the count this is the
+  hysteresis. ``JacobianEstimator.release()`` drops it explicitly (e.g. after a
+  joint fault).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from sparedof.errors import ConfigurationError
+
+
+@dataclass(frozen=True)
+class DetectionEvent:
+    """One change of the detected redundancy.
+
+    Attributes:
+        step: the estimator's accepted-update count when it happened.
+        kind: ``"detect"`` or ``"release"``.
+        directions: (n, k) orthonormal joint-space basis after the event (k = 0 on release).
+        detector: name of the detector (``"gap"``, ``"pivot"`` ...).
+        unknown: (n, u) directions judged unexcited (unknown, not redundant) at the event.
+    """
+
+    step: int
+    kind: str
+    directions: np.ndarray
+    detector: str
+    unknown: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+
+
+class EstimatorView(Protocol):
+    """What a detector reads from the estimator (duck-typed; see JacobianEstimator)."""
+
+    @property
+    def steps(self) -> int: ...
+    def _internal_J(self) -> np.ndarray: ...
+    def _pivots(self) -> np.ndarray: ...
+    def _U_matrix(self) -> np.ndarray: ...
+    def _excitation(self) -> np.ndarray: ...
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.flags.writeable = False
+    return a
+
+
+def _positive(name: str, value: Any, integer: bool = False) -> Any:
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and value > 0
+    if integer:
+        ok = ok and float(value) == int(value)
+    if not ok or not np.isfinite(value):
+        kind = "a positive integer" if integer else "a positive finite number"
+        raise ConfigurationError(f"{name} must be {kind}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+class Detector:
+    """Base class: latch, tracking and release; subclasses propose candidates.
+
+    Args:
+        refresh: run the check (and its SVD) every this many accepted updates.
+        min_steps: no detection before this many accepted updates (and for this
+            many after a release).
+        min_excitation: excitation (step-equivalents, see module doc) a direction
+            needs to be called redundant rather than unknown.
+        release_ratio: σ_{r+1}/σ_r of the estimate learned along N that counts
+            as unexplained sensor change (a release hit).
+        release_count: consecutive hits that release the latch.
+        track: re-estimate the latched directions at each check.
+        confirm: consecutive checks that must propose the same number of
+            directions before they latch (the estimate converges abruptly: the
+            first check past the threshold can still be a few degrees off).
+    """
+
+    name = "detector"
+
+    def __init__(
+        self,
+        *,
+        refresh: int = 5,
+        min_steps: int = 20,
+        min_excitation: float = 2.0,
+        release_ratio: float = 0.2,
+        release_count: int = 3,
+        track: bool = True,
+        confirm: int = 2,
+    ) -> None:
+        self.refresh = _positive("refresh", refresh, integer=True)
+        self.min_steps = _positive("min_steps", min_steps, integer=True)
+        self.min_excitation = _positive("min_excitation", min_excitation)
+        self.release_ratio = _positive("release_ratio", release_ratio)
+        self.release_count = _positive("release_count", release_count, integer=True)
+        self.track = bool(track)
+        self.confirm = _positive("confirm", confirm, integer=True)
+        self._pending = 0
+        self._pending_k = -1
+        self._n = 0
+        self._N = np.zeros((0, 0))
+        self._unknown = np.zeros((0, 0))
+        self._hits = 0
+        self._quiet_until = 0
+        self._pending = 0
+        self._pending_k = -1
+
+    # state -----------------------------------------------------------------
+    def bind(self, n: int) -> None:
+        """Reset the detector for an n-joint estimator."""
+        self._n = n
+        self._N = np.zeros((n, 0))
+        self._unknown = np.zeros((n, 0))
+        self._hits = 0
+        self._quiet_until = 0
+
+    @property
+    def directions(self) -> np.ndarray:
+        """(n, k) latched redundant directions, orthonormal."""
+        return self._N
+
+    @property
+    def unknown_directions(self) -> np.ndarray:
+        """(n, u) directions found unexcited at the last check (not spared)."""
+        return self._unknown
+
+    @property
+    def latched(self) -> bool:
+        """Whether a redundancy is latched."""
+        return self._N.shape[1] > 0
+
+    def release(self, step: int) -> DetectionEvent | None:
+        """Drop the latch; returns the release event, or None if nothing was latched."""
+        if not self.latched:
+            return None
+        self._N = np.zeros((self._n, 0))
+        self._hits = 0
+        self._quiet_until = step + self.min_steps
+        return DetectionEvent(step, "release", _readonly(self._N), self.name, self._unknown)
+
+    # the check ---------------------------------------------------------------
+    def observe(self, est: EstimatorView) -> tuple[np.ndarray | None, DetectionEvent | None]:
+        """Called after every accepted update.
+
+        Returns:
+            (N, event): N is the (n, k) basis the estimator must truncate with now
+            (None: nothing to do); event is a detection/release event or None.
+        """
+        step = est.steps
+        if step % self.refresh:
+            return None, None
+        if not self.latched:
+            if step < self.min_steps or step < self._quiet_until:
+                return None, None
+            cand = self._propose(est)
+            if cand is None or cand.shape[1] == 0:
+                self._pending = 0
+                return None, None
+            N, unknown = self._gate(cand, est._excitation())
+            self._unknown = unknown
+            k = N.shape[1]
+            if k and unknown.shape[1] and not self._still_small(est._internal_J(), N):
+                k = 0  # the gap was against unknown directions only: not learned yet
+            if k == 0:
+                self._pending = 0
+                return None, None
+            self._pending = self._pending + 1 if k == self._pending_k else 1
+            self._pending_k = k
+            if self._pending < self.confirm:
+                return None, None
+            self._pending = 0
+            self._N = N
+            self._hits = 0
+            return N, DetectionEvent(step, "detect", _readonly(N), self.name, _readonly(unknown))
+        return self._latched_check(est, step)
+
+    def _latched_check(
+        self, est: EstimatorView, step: int
+    ) -> tuple[np.ndarray | None, DetectionEvent | None]:
+        J = est._internal_J()
+        n, k = self._n, self._N.shape[1]
+        u = self._unknown.shape[1]
+        _, s, Vt = np.linalg.svd(J, full_matrices=True)
+        sig = np.zeros(n)
+        sig[: s.size] = s
+        r = n - k - u  # number of directions the task uses
+        top = sig[r - 1] if r >= 1 else 0.0
+        # What the estimate learned along N (and the unknown) since the last truncation.
+        along = float(np.linalg.norm(J @ self._N, 2))
+        if top > 0.0 and along > self.release_ratio * top:
+            self._hits += 1
+        else:
+            self._hits = 0
+        if self._hits >= self.release_count:
+            return None, self.release(step)
+        if not self.track:
+            return self._N, None
+        T = Vt[r:].T  # trailing subspace (n, k + u)
+        self._N = _closest(T, self._N)
+        if u:
+            self._unknown = _closest(T, self._unknown)
+        return self._N, None
+
+    def _gate(self, T: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Split the candidate subspace T into excited (redundant) and unknown parts."""
+        A = T.T @ E @ T
+        w, V = np.linalg.eigh(0.5 * (A + A.T))
+        excited = w >= self.min_excitation
+        return T @ V[:, excited], T @ V[:, ~excited]
+
+    def _propose(self, est: EstimatorView) -> np.ndarray | None:
+        raise NotImplementedError
+
+    def _still_small(self, J: np.ndarray, N: np.ndarray) -> bool:
+        """Whether Ĵ N is small against every direction kept, unknown ones included.
+
+        Directions with structurally zero gain (e.g. the unused joints of an
+        m < n prior) are left out of the reference.
+        """
+        k = N.shape[1]
+        Q, _ = np.linalg.qr(N, mode="complete")
+        s_keep = np.linalg.svd(J @ Q[:, k:], compute_uv=False)
+        s_keep = s_keep[s_keep > 1e-9 * max(float(s_keep.max(initial=0.0)), 1e-300)]
+        if s_keep.size == 0:
+            return True
+        return float(np.linalg.norm(J @ N, 2)) < self._small_ratio * float(s_keep.min())
+
+    _small_ratio = 0.2
+
+
+def _closest(T: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """The k-dim subspace of span(T) closest to span(N), as an orthonormal basis."""
+    if N.shape[1] == 0:
+        return N
+    a, _, bt = np.linalg.svd(T.T @ N, full_matrices=False)
+    return T @ (a @ bt)
+
+
+class GapDetector(Detector):
+    """Singular-value gap of the estimate Ĵ, gated by excitation.
+
+    Args:
+        gap: latch rank r when σ_{r+1}/σ_r < gap (σ of Ĵ, descending).
+        trigger_ratio: if set, wait until the pivots' max d / min d exceeds it
+            once (the pivot trigger of ERRATA.md) before looking at the gap.
+        **kwargs: see :class:`Detector`.
+    """
+
+    name = "gap"
+
+    def __init__(self, gap: float = 0.05, trigger_ratio: float | None = None, **kwargs: Any):
+        super().__init__(**kwargs)
+        self.gap = _positive("gap", gap)
+        self._small_ratio = self.gap
+        if not self.gap < 1.0:
+            raise ConfigurationError(f"gap must be in (0, 1), got {gap!r}")
+        self.trigger_ratio = (
+            None if trigger_ratio is None else _positive("trigger_ratio", trigger_ratio)
+        )
+        self._triggered = trigger_ratio is None
+
+    def _propose(self, est: EstimatorView) -> np.ndarray | None:
+        if not self._triggered:
+            d = est._pivots()
+            if float(d.max()) <= self.trigger_ratio * float(d.min()):  # type: ignore[operator]
+                return None
+            self._triggered = True
+        J = est._internal_J()
+        n = J.shape[1]
+        _, s, Vt = np.linalg.svd(J, full_matrices=True)
+        sig = np.zeros(n)
+        sig[: s.size] = s
+        if sig[0] <= 0.0:
+            return None
+        # The largest gap, not the first: a weak but real σ (σ₃ of the paper's J
+        # is 0.13 σ₂) must not be mistaken for the rank boundary.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratios = np.where(sig[:-1] > 0.0, sig[1:] / sig[:-1], 1.0)
+        r = int(np.argmin(ratios)) + 1
+        if ratios[r - 1] < self.gap:
+            return Vt[r:].T
+        return None
+
+
+class PivotDetector(Detector):
+    """The paper's detector, corrected: collapsed information pivots 1/d_j, directions u_j.
+
+    Args:
+        ratio: flag when the wound-up pivots exceed the others by this factor
+            (largest ratio between consecutive sorted d's).
+        **kwargs: see :class:`Detector`. ``track`` defaults to False: the
+            direction stays the flagged u_j, as in the paper.
+    """
+
+    name = "pivot"
+
+    def __init__(self, ratio: float = 1e3, **kwargs: Any):
+        kwargs.setdefault("track", False)
+        super().__init__(**kwargs)
+        self.ratio = _positive("ratio", ratio)
+
+    def _propose(self, est: EstimatorView) -> np.ndarray | None:
+        d = est._pivots()
+        order = np.argsort(d)[::-1]  # most wound-up first
+        ds = d[order]
+        steps = ds[:-1] / ds[1:]
+        i = int(np.argmax(steps))
+        if steps[i] <= self.ratio:
+            return None
+        flagged = order[: i + 1]
+        Q, _ = np.linalg.qr(est._U_matrix()[:, flagged])
+        return Q
+
+
+DETECTORS: dict[str, type[Detector]] = {"gap": GapDetector, "pivot": PivotDetector}
+
+
+def make_detector(spec: str | Detector, **options: Any) -> Detector:
+    """A detector from its name (``"gap"``, ``"pivot"``) and options, or the object itself."""
+    if isinstance(spec, Detector):
+        if options:
+            raise ConfigurationError(
+                f"detector options {sorted(options)} given with a detector object; "
+                "set them on the object instead"
+            )
+        return spec
+    if isinstance(spec, str) and spec in DETECTORS:
+        try:
+            return DETECTORS[spec](**options)
+        except TypeError as exc:
+            raise ConfigurationError(f"bad option for detector {spec!r}: {exc}") from None
+    raise ConfigurationError(
+        f"unknown detector {spec!r}; valid: None, {sorted(DETECTORS)} or a Detector object"
+    )
