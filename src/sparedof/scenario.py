@@ -214,7 +214,13 @@ def coerce(name: str, value: Any, default: Any) -> Any:
                 items = [str(i) if not isinstance(i, str) else i for i in items]
             else:
                 items = [s for s in (p.strip() for p in text.split(",")) if s]
-            parsed = [_scalar(name, s, elem) for s in items]
+            try:
+                parsed = [_scalar(name, s, elem) for s in items]
+            except ScenarioError as exc:
+                raise ScenarioError(
+                    f"parameter {name!r}: expected a list of {elem.__name__}, got {value!r} "
+                    f"({str(exc).split(': ', 1)[-1]})"
+                ) from None
         elif isinstance(value, (list, tuple)):
             parsed = [coerce(name, v, default[0] if default else 0.0) for v in value]
         else:
