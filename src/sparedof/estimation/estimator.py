@@ -42,6 +42,15 @@ COVARIANCES = ("ud", "plain")
 PYTHON_MAX_N = 10
 
 
+def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ShapeError(
+            name, f"({size},) floats", f"{type(value).__name__} {value!r:.60}"
+        ) from None
+
+
 def _ro(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
@@ -161,8 +170,10 @@ class JacobianEstimator:
         """
         h = dtheta if type(dtheta) is np.ndarray and dtheta.dtype == np.float64 else None
         if h is None:
-            h = np.asarray(dtheta, dtype=float)
-        y = dx if type(dx) is np.ndarray and dx.dtype == np.float64 else np.asarray(dx, dtype=float)
+            h = _as_vector("dtheta", dtheta, self._n)
+        y = dx if type(dx) is np.ndarray and dx.dtype == np.float64 else None
+        if y is None:
+            y = _as_vector("dx", dx, self._m)
         if h.shape != (self._n,):
             raise ShapeError("dtheta", f"({self._n},)", h.shape)
         if y.shape != (self._m,):
