@@ -1,0 +1,35 @@
+"""``sparedof play RUN [--html out.html] [--speed x]``: play a saved run back."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sparedof.errors import ConfigurationError
+
+
+def play_command(args: argparse.Namespace) -> int:
+    """Serve a saved run on 127.0.0.1 until Ctrl-C, or write it as a standalone page.
+
+    Args:
+        args: ``run`` (a saved ``.npz`` Log), ``html`` (None: serve; else the page to
+            write), ``speed`` (playback speed factor), and optionally ``fps``.
+
+    Returns:
+        the exit status (0).
+    """
+    from sparedof.log import Log
+    from sparedof.viz import playback
+
+    speed = float(getattr(args, "speed", 1.0) or 1.0)
+    fps = float(getattr(args, "fps", None) or playback.DEFAULT_FPS)
+    if not speed > 0:
+        raise ConfigurationError(f"--speed must be > 0, got {speed}")
+    log = Log.load(args.run)
+    if args.html:
+        out = playback.write_html(log, args.html, fps=fps, speed=speed)
+        size = Path(out).stat().st_size
+        print(f"sparedof: wrote {out} ({size / 1e6:.1f} MB, {len(log.frame_indices(fps))} frames)")
+        return 0
+    playback.play(log, fps=fps, speed=speed, block=True)
+    return 0
