@@ -276,3 +276,29 @@ def test_bad_q(arm4dof: Robot) -> None:
         arm4dof.point_jacobian(Q0, "tool", [0.0, 1.0])
     with pytest.raises(errors.ConfigurationError, match="string"):
         Robot.from_urdf(ARM_URDF, locked_joints="joint1")  # type: ignore[arg-type]
+
+
+def test_project_robots_from_environment(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("SPAREDOF_ROBOTS", str(ARM_URDF.parents[1]))
+    assert project_robots_dir() == ARM_URDF.parents[1]
+    monkeypatch.setenv("SPAREDOF_ROBOTS", str(tmp_path))  # no arm4dof there: fall back
+    assert project_robots_dir() == ARM_URDF.parents[1]
+
+
+def test_describe_mixed_locks_round_trip() -> None:
+    r = Robot.from_urdf(ARM_URDF, locked_joints={"joint1": None, "joint4": 0.4})
+    d = json.loads(json.dumps(r.describe()))
+    assert d["locked_joints"] == {"joint4": 0.4} and d["locked_at_neutral"] == ["joint1"]
+    again = Robot.from_description(d)
+    assert again.joint_names == ["joint2", "joint3"]
+    q = np.array([-0.5, 0.3])
+    np.testing.assert_allclose(again.frame_position(q, "tool"), r.frame_position(q, "tool"))
+
+
+def test_mesh_resolution() -> None:
+    urdf = example_robot_data_dir() / "panda_description" / "urdf" / "panda.urdf"
+    r = Robot.from_urdf(urdf)  # default package dirs: the URDF's ancestors
+    assert r.nv == 9  # nothing locked: 7 arm joints and 2 fingers
+    assert all(Path(g.meshPath).is_file() for g in r.visual_model.geometryObjects)
+    with pytest.raises(errors.ModelError, match="could not be found"):
+        Robot.from_urdf(urdf, package_dirs=[str(ARM_URDF.parent)])

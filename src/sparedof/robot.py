@@ -110,21 +110,33 @@ def example_robot_data_dir() -> Path:
 
 
 def project_robots_dir() -> Path:
-    """sparedof's own ``robots/`` folder, found by walking up from this module.
+    """sparedof's own ``robots/`` folder.
 
-    It is found in a source checkout (editable install). A wheel does not ship it.
+    Looked for, in order: ``$SPAREDOF_ROBOTS`` (a folder holding ``arm4dof/``), then
+    walking up from this module (a source checkout, editable install), then walking
+    up from the current directory. A wheel does not ship ``robots/``, so a
+    non-editable install finds it only through the variable or the working directory.
 
     Raises:
-        ModelFileNotFound: no ``robots/`` folder with a known robot above this file.
+        ModelFileNotFound: no ``robots/`` folder with arm4dof in any of those places.
     """
+    import os
+
+    def holds(folder: Path) -> bool:
+        return (folder / "arm4dof" / "arm4dof.urdf").is_file()
+
+    env = os.environ.get("SPAREDOF_ROBOTS")
+    if env and holds(Path(env).expanduser()):
+        return Path(env).expanduser().resolve()
     here = Path(__file__).resolve()
-    for parent in here.parents:
-        candidate = parent / "robots"
-        if (candidate / "arm4dof" / "arm4dof.urdf").is_file():
-            return candidate
+    cwd = Path.cwd().resolve()
+    for start in (here, cwd / "_"):
+        for parent in start.parents:
+            if holds(parent / "robots"):
+                return parent / "robots"
     raise ModelFileNotFound(
-        f"sparedof's robots/ folder not found above {here}; "
-        "project robots are available from a source checkout only"
+        f"sparedof's robots/ folder not found ($SPAREDOF_ROBOTS={env!r}, above {here}, "
+        f"above {cwd}); project robots load by name from a source checkout"
     )
 
 
@@ -262,7 +274,7 @@ class Robot:
         cls,
         path: str | Path,
         package_dirs: str | Path | Sequence[str | Path] | None = None,
-        locked_joints: Mapping[str, float] | Iterable[str] | None = None,
+        locked_joints: Mapping[str, float | None] | Iterable[str] | None = None,
         *,
         name: str | None = None,
     ) -> Robot:
@@ -271,9 +283,9 @@ class Robot:
         Args:
             path: the URDF file.
             package_dirs: folders that ``package://`` mesh URIs resolve against.
-                Default: the URDF's folder and its two parents.
+                Default: the URDF's folder and its five nearest ancestors.
             locked_joints: joints to remove from the model, held at a value
-                (``{name: value}``, rad | m) or at neutral (a list of names).
+                (``{name: value}``, rad | m; None: neutral) or at neutral (a list of names).
             name: the robot's name (default: the URDF's ``<robot name>``).
 
         Raises:
@@ -289,7 +301,9 @@ class Robot:
             raise ModelFileNotFound(f"URDF file not found: {str(urdf)!r}")
         urdf = urdf.resolve()
         if package_dirs is None:
-            dirs = [urdf.parent, urdf.parent.parent, urdf.parent.parent.parent]
+            # package://pkg/... resolves against a folder that holds pkg: try the
+            # URDF's ancestors (example-robot-data's URIs need the 4th one, share/)
+            dirs = [urdf.parent, *list(urdf.parent.parents)[:5]]
         elif isinstance(package_dirs, (str, Path)):
             dirs = [Path(package_dirs)]
         else:
@@ -328,14 +342,14 @@ class Robot:
             "load": None,
             "urdf": str(urdf),
             "package_dirs": dir_strs,
-            "locked_joints": {k: (0.0 if v is None else float(v)) for k, v in locked.items()},
+            "locked_joints": {k: float(v) for k, v in locked.items() if v is not None},
             "locked_at_neutral": [k for k, v in locked.items() if v is None],
         }
         return cls(model, visual, collision, name=name or model.name, _description=description)
 
     @staticmethod
     def _normalise_locked(
-        model: pin.Model, locked_joints: Mapping[str, float] | Iterable[str] | None
+        model: pin.Model, locked_joints: Mapping[str, float | None] | Iterable[str] | None
     ) -> dict[str, float | None]:
         if locked_joints is None:
             return {}
@@ -347,7 +361,7 @@ class Robot:
         valid = [model.names[j] for j in range(1, model.njoints)]
         if isinstance(locked_joints, Mapping):
             items: list[tuple[str, float | None]] = [
-                (k, float(v)) for k, v in locked_joints.items()
+                (k, None if v is None else float(v)) for k, v in locked_joints.items()
             ]
         else:
             items = [(k, None) for k in locked_joints]
@@ -448,13 +462,10 @@ class Robot:
                 "robot description has neither 'load' nor 'urdf' (a robot built from an "
                 f"in-memory model cannot be rebuilt): {dict(description)!r}"
             )
-        locked: dict[str, float] | list[str]
-        locked_values = dict(description.get("locked_joints") or {})
-        at_neutral = list(description.get("locked_at_neutral") or [])
-        if at_neutral and not locked_values:
-            locked = at_neutral
-        else:
-            locked = {k: float(v) for k, v in locked_values.items()}
+        locked: dict[str, float | None] = {
+            k: float(v) for k, v in dict(description.get("locked_joints") or {}).items()
+        }
+        locked.update({k: None for k in description.get("locked_at_neutral") or []})
         return cls.from_urdf(
             urdf,
             description.get("package_dirs") or None,
