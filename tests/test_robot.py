@@ -79,7 +79,11 @@ def test_arm4dof_geometry(arm4dof: Robot) -> None:
     np.testing.assert_allclose(arm4dof.frame_position(Q0, "point2"), tip - np.array([0, 0.05, 0]))
     # at q = 0 the arm lies along +x at the height of joint 2
     np.testing.assert_allclose(arm4dof.frame_position(np.zeros(4), "tool"), [0.9, 0, 0.3])
-    assert len(arm4dof.visual_model.geometryObjects) >= 6
+    geoms = arm4dof.visual_model.geometryObjects
+    colour = {arm4dof.model.frames[g.parentFrame].name: tuple(g.meshColor) for g in geoms}
+    links = ["base_link", "link1", "link2", "link3", "hand", "crossbar", "point1", "point2"]
+    assert set(links) <= set(colour)
+    assert len({colour[n] for n in links}) == len(links)  # one colour per link
 
 
 def test_available_and_load_by_name() -> None:
