@@ -319,6 +319,13 @@ def build(
     for task, kind, arr in points:
         scene.draw_points(vis, arr.shape[1], kind, prefix=f"{kind}/{task}")
 
+    # the first frame as the static scene, for a page shown before (or without) playing
+    scene.place_robot(vis, geom, q[steps[0]])
+    scene.place_cameras(vis, cams, q[steps[0]], eye)
+    for task, kind, arr in points:
+        if np.all(np.isfinite(arr[steps[0]])):
+            scene.place_points(vis, arr[steps[0]], f"{kind}/{task}")
+
     anim = Animation(fps=fps)
     dirs = directions_at(log, steps)
     shown_before: set[str] = set()
@@ -361,12 +368,18 @@ def _fixed(camera: Any) -> bool:
 
 
 # ---------------------------------------------------------------- outputs
-def page(playback: Playback, title: str = "sparedof playback") -> str:
-    """The standalone HTML of a built playback (the animation is sent first)."""
+def page(playback: Playback, title: str = "sparedof playback", autoplay: bool = True) -> str:
+    """The standalone HTML of a built playback.
+
+    Args:
+        playback: built with ``vis=None`` (the scene recorded in memory).
+        title: the page title.
+        autoplay: start playing when the page opens (else it shows the first frame).
+    """
     window = playback.vis.window
     if not isinstance(window, scene.SceneRecorder):
         raise ConfigurationError("page() needs a playback built with vis=None (in memory)")
-    playback.vis.set_animation(playback.animation, play=True, repetitions=1)
+    playback.vis.set_animation(playback.animation, play=autoplay, repetitions=1)
     return scene.standalone_html(
         window.commands(), title=title, data={PLAYBACK_JSON_ID: playback.summary()}
     )
@@ -378,6 +391,7 @@ def write_html(
     fps: float = DEFAULT_FPS,
     speed: float = 1.0,
     geometry: str = "auto",
+    autoplay: bool = True,
     **kwargs: Any,
 ) -> Path:
     """Write a Log's playback as one standalone page that plays offline.
@@ -392,13 +406,15 @@ def write_html(
         fps: frames per second of run time to keep.
         speed: playback speed factor.
         geometry: ``"visual"``, ``"collision"`` or ``"auto"`` (see :func:`build`).
+        autoplay: start playing when the page opens.
         **kwargs: ``robot=``, ``cameras=`` (see :func:`build`).
 
     Returns:
         the path written.
     """
     pb = build(log, None, fps=fps, speed=speed, geometry=geometry, **kwargs)
-    text = page(pb, title=f"sparedof playback: {log.meta.get('scenario', Path(path).stem)}")
+    title = f"sparedof playback: {log.meta.get('scenario', Path(path).stem)}"
+    text = page(pb, title=title, autoplay=autoplay)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)

@@ -596,6 +596,15 @@ class SceneRecorder:
         return self.web_url
 
 
+OFFLINE_CSP = (
+    "default-src 'none'; script-src 'unsafe-inline' 'unsafe-eval'; "
+    "style-src 'unsafe-inline'; img-src data: blob:; media-src data: blob:; "
+    "connect-src data: blob:; worker-src blob:; font-src data:"
+)
+"""The standalone page's Content-Security-Policy: the browser refuses any request
+to a network address, so the page provably plays offline."""
+
+
 def standalone_html(
     commands: Sequence[bytes], title: str = "sparedof", data: dict[str, Any] | None = None
 ) -> str:
@@ -622,7 +631,8 @@ def standalone_html(
         viewer_js = fh.read().replace("</script", "<\\/script")
     payload = ",\n".join('"' + base64.b64encode(c).decode("ascii") + '"' for c in commands)
     return (
-        '<!DOCTYPE html>\n<html>\n<head><meta charset="utf-8">'
+        '<!DOCTYPE html>\n<html>\n<head><meta charset="utf-8">\n'
+        f'<meta http-equiv="Content-Security-Policy" content="{OFFLINE_CSP}">\n'
         f"<title>{html.escape(title)}</title>\n"
         "<style>body{margin:0}#meshcat-pane{width:100vw;height:100vh;overflow:hidden}</style>"
         '\n</head>\n<body>\n<div id="meshcat-pane"></div>\n'
