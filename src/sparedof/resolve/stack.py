@@ -140,6 +140,8 @@ class LevelReport:
         free_space: Z_k, the (n, r_k) orthonormal basis left to the levels below.
         velocity: v_k, the joint velocity after this level, rad/s.
         adaptive: True if the free space came from the tasks' own null spaces.
+        solved_by: ``"pinv"``, ``"unconstrained"`` (qp: the unconstrained optimum was
+            feasible, no solver call), the QP solver's name, or ``"none"`` (no room).
     """
 
     name: str
@@ -148,6 +150,7 @@ class LevelReport:
     free_space: np.ndarray
     velocity: np.ndarray
     adaptive: bool
+    solved_by: str = "pinv"
 
     @property
     def projector(self) -> np.ndarray:
@@ -169,6 +172,8 @@ class Stack:
         osqp_workspace: with ``qp_solver="osqp"``, keep one OSQP workspace per level
             and update it between steps instead of going through qpsolvers' per-call
             setup. ``build_qp`` returns the same problem either way.
+        qp_shortcut: in qp, take a level's unconstrained optimum (exact, from its SVD)
+            without calling the solver when it already satisfies the limits.
         qp_options: extra keyword arguments for the QP solver.
     """
 
@@ -182,6 +187,7 @@ class Stack:
         rtol: float = 1e-6,
         atol: float = 1e-9,
         osqp_workspace: bool = True,
+        qp_shortcut: bool = True,
         qp_options: dict[str, Any] | None = None,
     ) -> None:
         if solver not in SOLVERS:
@@ -211,6 +217,7 @@ class Stack:
         self.rtol = check_positive("rtol", rtol, allow_zero=True)
         self.atol = check_positive("atol", atol, allow_zero=True)
         self.osqp_workspace = bool(osqp_workspace)
+        self.qp_shortcut = bool(qp_shortcut)
         self.qp_options = dict(qp_options or {})
         self._avoid = (
             Level([lim.avoidance for lim in self.limits], name="limits") if self.limits else None
@@ -341,4 +348,4 @@ class Stack:
 
 
 def _empty_report(level: Level, n: int, v: np.ndarray) -> LevelReport:
-    return LevelReport(level.name, 0, np.zeros(0), np.zeros((n, 0)), v, False)
+    return LevelReport(level.name, 0, np.zeros(0), np.zeros((n, 0)), v, False, "none")

@@ -19,9 +19,11 @@ the band further. Row i of the task is a_i·e_iᵀ with error a_i·(q_safe,i −
 the task fades in and out continuously and pulls the joint back to its safe zone.
 
 **Outside the limits.** Neither path crashes, and both bring the robot back.
-In the QP the bounds are clipped so that lb ≤ ub always holds: a joint beyond
-q_max gets ub = max(k_lim (q_max − q)/dt, −v_max) < 0, i.e. it *must* move back,
-at most at v_max, and a joint below q_min symmetrically; the QP stays feasible.
+In the QP the bounds are clipped so that lb < ub always holds: a joint beyond
+q_max gets ub = max(k_lim (q_max − q)/dt, −recovery·v_max) < 0 and lb = −v_max,
+i.e. it *must* move back, at a speed between min(k_lim·distance/dt, recovery·v_max)
+and v_max, and a joint below q_min symmetrically. The QP stays feasible (and never
+degenerates to lb = ub), and the robot walks back into its limits.
 In pinv the activation is 1 beyond the critical boundary, so the avoidance task
 pulls the joint back at its full gain, within the room the higher levels leave,
 and the saturation caps the speed.
@@ -52,6 +54,8 @@ class JointLimits:
         critical: ρ₁ in (0, 1], fraction of the band after which the activation is full.
         avoidance_gain: K of the pinv avoidance task, 1/s.
         avoidance_damping: λ of the avoidance task, rad/rad.
+        recovery: in (0, 1); outside a limit the joint must move back at least at
+            min(k_lim·distance/dt, recovery·v_max).
         name: name of the avoidance task.
     """
 
@@ -67,6 +71,7 @@ class JointLimits:
         critical: float = 0.5,
         avoidance_gain: float = 1.0,
         avoidance_damping: float = 0.1,
+        recovery: float = 0.5,
         name: str = "limits",
     ) -> None:
         def pick(value: Any, attr: str) -> np.ndarray:
@@ -107,6 +112,10 @@ class JointLimits:
         self.safe, self.critical = rho0, rho1
         self.name = name
         self._vcap = np.minimum(vm, _BIG)
+        self.recovery = check_positive(f"{name}: recovery", recovery)
+        if self.recovery >= 1.0:
+            raise ConfigurationError(f"{name}: recovery must be in (0, 1), got {recovery}")
+        self._vrec = self.recovery * self._vcap
         self._lb = np.zeros(n)
         self._ub = np.zeros(n)
         self.avoidance = LimitAvoidance(self, avoidance_gain, avoidance_damping, name)
@@ -125,9 +134,10 @@ class JointLimits:
             np.multiply(np.subtract(self.q_max, q, out=ub), c, out=ub)
         np.maximum(lb, -vcap, out=lb)
         np.minimum(ub, vcap, out=ub)
-        # outside a limit: the bound that forces the way back may not exceed v_max
-        np.minimum(lb, vcap, out=lb)
-        np.maximum(ub, -vcap, out=ub)
+        # outside a limit: the bound that forces the way back is at most recovery·v_max,
+        # so the joint keeps an interval [recovery·v_max, v_max] of return speeds
+        np.minimum(lb, self._vrec, out=lb)
+        np.maximum(ub, -self._vrec, out=ub)
         return lb, ub
 
     def violation(self, q: np.ndarray, v: np.ndarray | None = None) -> float:

@@ -1,0 +1,146 @@
+"""Probe: excite the joint directions an adaptive task has not seen yet.
+
+Unknown is not redundant. An adaptive task whose prior Ĵ(0) cannot drive every
+joint direction (an m×n prior with m < n: its row space has dimension m at most)
+never moves the others by its own command, so its estimator knows nothing about
+them. Its detector calls them *unknown* and never spares them (see
+``sparedof.estimation.detectors``). To turn them into known ones, something has to
+move them on purpose: this task.
+
+The probe watches an estimator's excitation E = Σ Δθ Δθᵀ / |Δθ|² (step-equivalents
+per direction) and, while some direction has less than ``threshold``, asks for a
+small multisine joint velocity in the span V of those directions:
+
+    v_probe = V Vᵀ a s(t),   s_j(t) = sin(2π f_j t + φ_j),   f_j spread over [f, 2f].
+
+Its Jacobian is Vᵀ (one row per under-excited direction) and its error
+Vᵀ a s(t) / K, so that the stack's K e reproduces v_probe. Put it at the **top** of
+the stack: it then owns those directions while it probes (the adaptive task below
+could not use them anyway: its estimate is still the prior there) and leaves the
+rest to the task. Once every direction is excited (or after ``duration``) it reports
+a single zero row and takes no room at all.
+
+E is normalised per step, so how fast the probe completes does not depend on its
+amplitude, only on its share of each step's Δθ; a small amplitude (a few
+hundredths of rad/s) is enough when the adaptive task's own command is small, e.g.
+while its target holds still. What probing costs the task is the sensor motion it
+causes, which the task then has to correct: measure it on the task's error.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from sparedof.errors import ConfigurationError
+from sparedof.tasks.base import State, Task, check_positive
+
+
+class Probe(Task):
+    """A top-priority excitation of the directions an estimator has not seen.
+
+    Args:
+        estimator: the ``JacobianEstimator`` to complete (it must have a detector,
+            which is what accumulates ``excitation``).
+        amplitude: a, the multisine's amplitude per joint, rad/s | m/s.
+        frequency: f, lowest frequency of the multisine, Hz (the joints use f … 2f).
+        threshold: excitation (step-equivalents) a direction needs before the probe
+            leaves it; default 2.5× the detector's ``min_excitation``.
+        duration: stop probing after this time, s, whatever is left (None: no limit).
+        start: start probing at this time, s.
+        seed: seed of the multisine's phases.
+        name: task name.
+
+    Attributes:
+        active: True while some direction is still being probed.
+        finished_at: the time the probe finished (all directions excited or
+            ``duration`` reached), s; None before.
+    """
+
+    def __init__(
+        self,
+        estimator: Any,
+        amplitude: float = 0.05,
+        frequency: float = 0.7,
+        *,
+        threshold: float | None = None,
+        duration: float | None = None,
+        start: float = 0.0,
+        seed: int = 0,
+        name: str = "probe",
+    ) -> None:
+        super().__init__(name, gain=1.0, weight=1.0, damping=0.0)
+        if not hasattr(estimator, "excitation"):
+            raise ConfigurationError(
+                f"{name}: the estimator has no 'excitation' (a JacobianEstimator is needed)"
+            )
+        if getattr(estimator, "detector", None) is None:
+            raise ConfigurationError(
+                f"{name}: the estimator has no detector, so it does not record its excitation; "
+                "build it with detector='gap' or 'pivot'"
+            )
+        # not ``estimator``: the simulator reads detections from a task's ``estimator``
+        self.source = estimator
+        self.amplitude = check_positive(f"{name}: amplitude", amplitude)
+        self.frequency = check_positive(f"{name}: frequency", frequency)
+        if threshold is None:
+            threshold = 2.5 * float(getattr(estimator.detector, "min_excitation", 2.0))
+        self.threshold = check_positive(f"{name}: threshold", threshold)
+        self.duration = None if duration is None else check_positive(f"{name}: duration", duration)
+        self.start = check_positive(f"{name}: start", start, allow_zero=True)
+        n = int(np.shape(estimator.J)[1])
+        self.n = n
+        rng = np.random.default_rng(seed)
+        self._phase = rng.uniform(0.0, 2.0 * math.pi, n)
+        self._omega = 2.0 * math.pi * self.frequency * (1.0 + np.arange(n) / max(1, n - 1))
+        self._V = np.zeros((n, 0))
+        self._J = np.zeros((1, n))
+        self._e = np.zeros(1)
+        self._t_obs: float | None = None
+        self.active = True
+        self.finished_at: float | None = None
+        self.min_excitation = 0.0
+
+    @property
+    def size(self) -> int | None:
+        return None  # the number of rows changes as directions become known
+
+    def observe(self, state: State) -> None:
+        """Find the under-excited directions and this step's multisine in their span."""
+        t = float(state.t)
+        if self._t_obs == t:
+            return
+        self._t_obs = t
+        self._V = np.zeros((self.n, 0))
+        if self.active and t >= self.start:
+            E = np.asarray(self.source.excitation, dtype=float)
+            w, Q = np.linalg.eigh(0.5 * (E + E.T))
+            self.min_excitation = float(w[0])
+            over = self.duration is not None and t >= self.start + self.duration
+            if w[0] >= self.threshold or over:
+                self.active = False
+                self.finished_at = t
+            else:
+                self._V = Q[:, w < self.threshold]
+        k = self._V.shape[1]
+        if k == 0:
+            self._J = np.zeros((1, self.n))
+            self._e = np.zeros(1)
+            return
+        s = self.amplitude * np.sin(self._omega * t + self._phase)
+        self._J = self._V.T.copy()
+        self._e = self._V.T @ s  # gain 1: K e is the probe velocity in span(V)
+
+    def error(self, state: State) -> np.ndarray:
+        """Vᵀ a s(t), rad/s (one entry per probed direction; a single 0 when done)."""
+        return self._e
+
+    def jacobian(self, state: State) -> np.ndarray:
+        """Vᵀ, (u, n); a zero row when there is nothing left to probe."""
+        return self._J
+
+    def metrics(self) -> dict[str, Any]:
+        """``probing``: directions probed this step; ``min_excitation``: λ_min(E)."""
+        return {"probing": float(self._V.shape[1]), "min_excitation": self.min_excitation}
