@@ -1,0 +1,139 @@
+"""FrameTask: the position (3) or pose (6) of a robot frame, world-aligned, model-based.
+
+Position: e = p* − p, J = the frame origin's linear rows (m/rad).
+Pose: e = [p* − p; log₃(R* Rᵀ)] (m, rad), the rotation error as a world-frame
+rotation vector, and J = the world-aligned 6×n frame Jacobian (linear velocity of
+the origin, angular velocity, both in world coordinates). For small errors
+d/dt log₃(R* Rᵀ) ≈ −ω, so v = J⁺ K e drives the error to zero.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.tasks.base import State, Task
+
+MODES = ("position", "pose")
+
+
+def _as_target(value: Any, mode: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """(p*, R* or None) from a (3,) point, a 4×4 matrix or anything with translation/rotation."""
+    if hasattr(value, "translation") and hasattr(value, "rotation"):
+        p, R = np.array(value.translation, dtype=float), np.array(value.rotation, dtype=float)
+    else:
+        a = np.asarray(value, dtype=float)
+        if a.shape == (3,):
+            p, R = a.copy(), None
+        elif a.shape == (4, 4):
+            p, R = a[:3, 3].copy(), a[:3, :3].copy()
+        else:
+            raise ShapeError("FrameTask target", "(3,) point, (4, 4) pose or pin.SE3", a.shape)
+    if not np.all(np.isfinite(p)) or (R is not None and not np.all(np.isfinite(R))):
+        raise ConfigurationError(f"FrameTask target holds non-finite values: {value!r}")
+    if mode == "pose" and R is None:
+        raise ConfigurationError("FrameTask(mode='pose') needs a pose target (4×4 or pin.SE3)")
+    return p, R
+
+
+class FrameTask(Task):
+    """Drive a frame of the robot to a target position or pose.
+
+    Args:
+        robot: a ``sparedof.Robot``.
+        frame: frame name (``FrameNotFound`` lists the valid ones).
+        target: (3,) position (m), 4×4 / ``pin.SE3`` pose, or ``target(t)`` returning one.
+        gain: K, 1/s.
+        mode: ``"position"`` or ``"pose"``; default from the target (pose if it has a
+            rotation, else position).
+        mask: per-row selection, (3,) or (6,) booleans (e.g. ignore the yaw: the last
+            row of a pose False).
+        damping: λ, m/rad.
+        weight: weight inside a level.
+        name: task name (default the frame's name).
+    """
+
+    def __init__(
+        self,
+        robot: Any,
+        frame: str,
+        target: Any,
+        gain: float = 1.0,
+        *,
+        mode: str | None = None,
+        mask: Sequence[bool] | np.ndarray | None = None,
+        damping: float = 1e-3,
+        weight: float = 1.0,
+        name: str | None = None,
+    ) -> None:
+        super().__init__(name or str(frame), gain, weight, damping)
+        self.robot = robot
+        self.frame = frame
+        self.frame_id = robot.frame_id(frame)  # FrameNotFound lists the names
+        if callable(target):
+            first = target(0.0)
+            self._target_fn: Callable[[float], Any] | None = target
+        else:
+            first = target
+            self._target_fn = None
+        if mode is None:
+            mode = "position" if np.shape(first) == (3,) else "pose"
+        if mode not in MODES:
+            raise ConfigurationError(f"{self.name}: mode must be one of {MODES}, got {mode!r}")
+        self.mode = mode
+        self._p, self._R = _as_target(first, mode)
+        rows = 3 if mode == "position" else 6
+        if mask is None:
+            sel = np.ones(rows, dtype=bool)
+        else:
+            sel = np.asarray(mask, dtype=bool)
+            if sel.shape != (rows,):
+                raise ShapeError(f"{self.name}: mask", f"({rows},)", sel.shape)
+            if not sel.any():
+                raise ConfigurationError(f"{self.name}: mask selects no row")
+        self._rows = np.flatnonzero(sel)
+        self._full = bool(sel.all())
+        self._e6 = np.zeros(rows)
+        self._key: tuple[float, bytes] | None = None
+
+    @property
+    def size(self) -> int:
+        return int(self._rows.size)
+
+    def _update(self, state: State) -> None:
+        key = (float(state.t), np.asarray(state.q).tobytes())
+        if key == self._key:
+            return
+        if self._target_fn is not None:
+            self._p, self._R = _as_target(self._target_fn(state.t), self.mode)
+        if self.mode == "position":
+            self._e6[:] = self._p - self.robot.frame_position(state.q, self.frame_id)
+        else:
+            import pinocchio as pin
+
+            M = self.robot.frame_placement(state.q, self.frame_id)
+            self._e6[:3] = self._p - M.translation
+            self._e6[3:] = pin.log3(self._R @ M.rotation.T)
+        self._key = key
+
+    def observe(self, state: State) -> None:
+        self._update(state)
+
+    def error(self, state: State) -> np.ndarray:
+        """p* − p (m), and for a pose log₃(R* Rᵀ) (rad), on the selected rows."""
+        self._update(state)
+        return self._e6 if self._full else self._e6[self._rows]
+
+    def jacobian(self, state: State) -> np.ndarray:
+        """World-aligned frame Jacobian rows, (size, n), m/rad and rad/rad."""
+        if self.mode == "position":
+            J = self.robot.point_jacobian(state.q, self.frame_id)
+        else:
+            J = self.robot.frame_jacobian(state.q, self.frame_id)
+        return J if self._full else J[self._rows]
+
+    def metrics(self) -> dict[str, Any]:
+        return {"error": self._e6[self._rows].copy()}
