@@ -99,16 +99,21 @@ def _positive(name: str, value: Any, integer: bool = False) -> Any:
 
 
 class Detector:
-    """Base class: latch, tracking and release; subclasses propose candidates.
+    """Base class: latch, tracking, growth and release; subclasses propose candidates.
 
     Args:
-        refresh: run the check (and its SVD) every this many accepted updates.
+        refresh: run the check (and its one SVD) every this many accepted updates.
         min_steps: no detection before this many accepted updates (and for this
             many after a release).
         min_excitation: excitation (step-equivalents, see module doc) a direction
             needs to be called redundant rather than unknown.
-        release_ratio: σ_{r+1}/σ_r of the estimate learned along N that counts
-            as unexplained sensor change (a release hit).
+        release_ratio: a check is a release hit when ‖Ĵ N‖ > release_ratio · σ_r
+            (Ĵ the untruncated estimate; σ_r the smallest singular value kept, the
+            larger of now and at the latch): motion along N produced sensor change
+            that the truncated Ĵ cannot explain.
+        release_growth: a hit also needs ‖Ĵ N‖ above this many times its value at
+            the latch (matters for a direction latched while not small, as the
+            pivot detector's can be).
         release_count: consecutive hits that release the latch.
         track: re-estimate the latched directions at each check.
         confirm: consecutive checks that must propose the same number of
@@ -125,6 +130,7 @@ class Detector:
         min_steps: int = 20,
         min_excitation: float = 2.0,
         release_ratio: float = 0.2,
+        release_growth: float = 2.0,
         release_count: int = 3,
         track: bool = True,
         confirm: int = 2,
@@ -133,18 +139,11 @@ class Detector:
         self.min_steps = _positive("min_steps", min_steps, integer=True)
         self.min_excitation = _positive("min_excitation", min_excitation)
         self.release_ratio = _positive("release_ratio", release_ratio)
+        self.release_growth = _positive("release_growth", release_growth)
         self.release_count = _positive("release_count", release_count, integer=True)
         self.track = bool(track)
         self.confirm = _positive("confirm", confirm, integer=True)
-        self._pending = 0
-        self._pending_k = -1
-        self._n = 0
-        self._N = np.zeros((0, 0))
-        self._unknown = np.zeros((0, 0))
-        self._hits = 0
-        self._quiet_until = 0
-        self._pending = 0
-        self._pending_k = -1
+        self.bind(0)
 
     # state -----------------------------------------------------------------
     def bind(self, n: int) -> None:
@@ -153,7 +152,11 @@ class Detector:
         self._N = np.zeros((n, 0))
         self._unknown = np.zeros((n, 0))
         self._hits = 0
+        self._ref_sigma = 0.0
+        self._ref_along = 0.0
         self._quiet_until = 0
+        self._pending = 0
+        self._pending_k = -1
 
     @property
     def directions(self) -> np.ndarray:
@@ -176,80 +179,96 @@ class Detector:
             return None
         self._N = np.zeros((self._n, 0))
         self._hits = 0
+        self._pending = 0
         self._quiet_until = step + self.min_steps
         return DetectionEvent(step, "release", _readonly(self._N), self.name, self._unknown)
 
     # the check ---------------------------------------------------------------
-    def observe(self, est: EstimatorView) -> tuple[np.ndarray | None, DetectionEvent | None]:
-        """Called after every accepted update.
+    def observe(self, est: EstimatorView) -> DetectionEvent | None:
+        """Called after every accepted update; updates :attr:`directions`.
 
         Returns:
-            (N, event): N is the (n, k) basis the estimator must truncate with now
-            (None: nothing to do); event is a detection/release event or None.
+            A detection or release event, or None.
         """
         step = est.steps
-        if step % self.refresh:
-            return None, None
-        if not self.latched:
-            if step < self.min_steps or step < self._quiet_until:
-                return None, None
-            cand = self._propose(est)
-            if cand is None or cand.shape[1] == 0:
-                self._pending = 0
-                return None, None
-            N, unknown = self._gate(cand, est._excitation())
-            self._unknown = unknown
-            k = N.shape[1]
-            if k and unknown.shape[1] and not self._still_small(est._internal_J(), N):
-                k = 0  # the gap was against unknown directions only: not learned yet
-            if k == 0:
-                self._pending = 0
-                return None, None
-            self._pending = self._pending + 1 if k == self._pending_k else 1
-            self._pending_k = k
-            if self._pending < self.confirm:
-                return None, None
-            self._pending = 0
-            self._N = N
-            self._hits = 0
-            return N, DetectionEvent(step, "detect", _readonly(N), self.name, _readonly(unknown))
-        return self._latched_check(est, step)
-
-    def _latched_check(
-        self, est: EstimatorView, step: int
-    ) -> tuple[np.ndarray | None, DetectionEvent | None]:
+        if step % self.refresh or step < self._quiet_until:
+            return None
         J = est._internal_J()
-        n, k = self._n, self._N.shape[1]
-        u = self._unknown.shape[1]
+        n = self._n
         _, s, Vt = np.linalg.svd(J, full_matrices=True)
         sig = np.zeros(n)
         sig[: s.size] = s
-        r = n - k - u  # number of directions the task uses
-        top = sig[r - 1] if r >= 1 else 0.0
-        # What the estimate learned along N (and the unknown) since the last truncation.
-        along = float(np.linalg.norm(J @ self._N, 2))
-        if top > 0.0 and along > self.release_ratio * top:
-            self._hits += 1
-        else:
-            self._hits = 0
-        if self._hits >= self.release_count:
-            return None, self.release(step)
-        if not self.track:
-            return self._N, None
-        T = Vt[r:].T  # trailing subspace (n, k + u)
-        self._N = _closest(T, self._N)
-        if u:
-            self._unknown = _closest(T, self._unknown)
-        return self._N, None
+        k = self._N.shape[1]
+        if k:
+            u = self._unknown.shape[1]
+            r = n - k - u  # directions the task uses
+            top = sig[r - 1] if r >= 1 else 0.0
+            along = float(np.linalg.norm(J @ self._N, 2))
+            # The reference σ is the larger of now and at the latch, so that kept
+            # directions still converging towards zero (a redundancy about to grow)
+            # do not look like a release.
+            if along > self.release_ratio * max(top, self._ref_sigma) and along > (
+                self.release_growth * self._ref_along
+            ):
+                self._hits += 1
+                if self._hits >= self.release_count:
+                    return self.release(step)
+            else:
+                self._hits = 0
+            if self.track:
+                T = Vt[r:].T  # trailing subspace (n, k + u)
+                self._N = _closest(T, self._N)
+                if u:
+                    self._unknown = _closest(T, self._unknown)
+        if step < self.min_steps:
+            return None
+        # detection, or growth of a latched redundancy (never shrinking but by release)
+        N = unknown = None
+        for cand in self._propose(est, sig, Vt):
+            if cand.shape[1] <= k:
+                break  # candidates come largest first
+            N_c, unk_c = self._gate(cand, est._excitation())
+            if N_c.shape[1] > k and (not self.check_small or self._still_small(J, N_c)):
+                N, unknown = N_c, unk_c
+                break
+            if unknown is None and not k:
+                self._unknown = unk_c  # report what is unknown, even without a detection
+        if N is None or unknown is None:
+            self._pending = 0
+            return None
+        kc = N.shape[1]
+        self._pending = self._pending + 1 if kc == self._pending_k else 1
+        self._pending_k = kc
+        if self._pending < self.confirm:
+            return None
+        self._pending = 0
+        self._N, self._unknown = N, unknown
+        self._hits = 0
+        kept = np.linalg.svd(J @ _complement(N), compute_uv=False)
+        kept = kept[kept > 1e-9 * max(float(kept.max(initial=0.0)), 1e-300)]
+        self._ref_sigma = float(kept.min()) if kept.size else 0.0
+        self._ref_along = float(np.linalg.norm(J @ N, 2))
+        return DetectionEvent(step, "detect", _readonly(N), self.name, _readonly(unknown))
 
     def _gate(self, T: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Split the candidate subspace T into excited (redundant) and unknown parts."""
-        A = T.T @ E @ T
-        w, V = np.linalg.eigh(0.5 * (A + A.T))
-        excited = w >= self.min_excitation
-        return T @ V[:, excited], T @ V[:, ~excited]
+        """Split the candidate subspace T into redundant (excited) and unknown parts.
 
-    def _propose(self, est: EstimatorView) -> np.ndarray | None:
+        The unexcited subspace is spanned by the eigenvectors of E with less than
+        ``min_excitation``; a direction of span(T) is redundant only if it is within
+        ~6° of orthogonal to it (sine < 0.1), unknown otherwise.
+        """
+        w, V = np.linalg.eigh(E)
+        unexcited = V[:, w < self.min_excitation]
+        if unexcited.shape[1] == 0:
+            return T, T[:, :0]
+        _, sv, Wt = np.linalg.svd(unexcited.T @ T, full_matrices=True)
+        sines = np.zeros(T.shape[1])
+        sines[: sv.size] = sv
+        red = sines < 0.1
+        return T @ Wt[red].T, T @ Wt[~red].T
+
+    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> list[np.ndarray]:
+        """Candidate subspaces (n, c), most directions first; ``sig``, ``Vt``: SVD of Ĵ."""
         raise NotImplementedError
 
     def _still_small(self, J: np.ndarray, N: np.ndarray) -> bool:
@@ -258,15 +277,22 @@ class Detector:
         Directions with structurally zero gain (e.g. the unused joints of an
         m < n prior) are left out of the reference.
         """
-        k = N.shape[1]
-        Q, _ = np.linalg.qr(N, mode="complete")
-        s_keep = np.linalg.svd(J @ Q[:, k:], compute_uv=False)
+        s_keep = np.linalg.svd(J @ _complement(N), compute_uv=False)
         s_keep = s_keep[s_keep > 1e-9 * max(float(s_keep.max(initial=0.0)), 1e-300)]
         if s_keep.size == 0:
             return True
         return float(np.linalg.norm(J @ N, 2)) < self._small_ratio * float(s_keep.min())
 
     _small_ratio = 0.2
+    #: Whether candidates must be small against all that is kept (the pivot detector,
+    #: the paper's, does not look at Ĵ).
+    check_small = True
+
+
+def _complement(N: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of the orthogonal complement of span(N)."""
+    Q, _ = np.linalg.qr(N, mode="complete")
+    return Q[:, N.shape[1] :]
 
 
 def _closest(T: np.ndarray, N: np.ndarray) -> np.ndarray:
@@ -300,27 +326,23 @@ class GapDetector(Detector):
         )
         self._triggered = trigger_ratio is None
 
-    def _propose(self, est: EstimatorView) -> np.ndarray | None:
+    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> np.ndarray | None:
         if not self._triggered:
             d = est._pivots()
             if float(d.max()) <= self.trigger_ratio * float(d.min()):  # type: ignore[operator]
-                return None
+                return []
             self._triggered = True
-        J = est._internal_J()
-        n = J.shape[1]
-        _, s, Vt = np.linalg.svd(J, full_matrices=True)
-        sig = np.zeros(n)
-        sig[: s.size] = s
         if sig[0] <= 0.0:
-            return None
-        # The largest gap, not the first: a weak but real σ (σ₃ of the paper's J
-        # is 0.13 σ₂) must not be mistaken for the rank boundary.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratios = np.where(sig[:-1] > 0.0, sig[1:] / sig[:-1], 1.0)
-        r = int(np.argmin(ratios)) + 1
-        if ratios[r - 1] < self.gap:
-            return Vt[r:].T
-        return None
+            return []
+        # Every boundary with a gap, most directions first. The caller takes the
+        # first whose excited part is small against all that is kept (unknown
+        # directions included): a weak but real σ (σ₃ of the paper's J is 0.13 σ₂)
+        # next to a never-excited prior direction is not a rank boundary.
+        out = []
+        for r in range(1, sig.size):
+            if sig[r] < self.gap * sig[r - 1]:
+                out.append(Vt[r:].T)
+        return out
 
 
 class PivotDetector(Detector):
@@ -334,23 +356,23 @@ class PivotDetector(Detector):
     """
 
     name = "pivot"
+    check_small = False
 
     def __init__(self, ratio: float = 1e3, **kwargs: Any):
         kwargs.setdefault("track", False)
         super().__init__(**kwargs)
         self.ratio = _positive("ratio", ratio)
 
-    def _propose(self, est: EstimatorView) -> np.ndarray | None:
+    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> np.ndarray | None:
         d = est._pivots()
         order = np.argsort(d)[::-1]  # most wound-up first
         ds = d[order]
         steps = ds[:-1] / ds[1:]
         i = int(np.argmax(steps))
         if steps[i] <= self.ratio:
-            return None
-        flagged = order[: i + 1]
-        Q, _ = np.linalg.qr(est._U_matrix()[:, flagged])
-        return Q
+            return []
+        Q, _ = np.linalg.qr(est._U_matrix()[:, order[: i + 1]])
+        return [Q]
 
 
 DETECTORS: dict[str, type[Detector]] = {"gap": GapDetector, "pivot": PivotDetector}

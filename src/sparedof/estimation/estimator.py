@@ -209,19 +209,11 @@ class JacobianEstimator:
         if det is not None:
             np.multiply.outer(h, h / s, out=self._Eh)
             self._E += self._Eh
-            N, event = det.observe(self)
-            if N is not None:
-                self._truncate(N)
+            event = det.observe(self)
+            self._N = det.directions
             if event is not None:
                 self._events.append(event)
-                if event.kind == "release":
-                    self._N = np.zeros((self._n, 0))
         return True
-
-    def _truncate(self, N: np.ndarray) -> None:
-        self._N = N
-        self._J -= (self._J @ N) @ N.T
-        self._cache.clear()
 
     def release(self) -> None:
         """Drop the latched redundancy (e.g. after a joint fault); records a release event."""
