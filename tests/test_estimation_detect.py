@@ -62,7 +62,7 @@ def closed_loop(
     theta = np.zeros(n)
     x = plant(0.0) @ theta
     err, rank = [], []
-    for k in range(int(round(duration / dt))):
+    for k in range(round(duration / dt)):
         t = k * dt
         x_d = plant(t) @ (amp * np.sin(w * t + ph))  # a moving target in the range of J
         Jh = est.J
