@@ -338,7 +338,7 @@ class GapDetector(Detector):
         # first whose excited part is small against all that is kept (unknown
         # directions included): a weak but real σ (σ₃ of the paper's J is 0.13 σ₂)
         # next to a never-excited prior direction is not a rank boundary.
-        out = []
+        out: list[np.ndarray] = []
         for r in range(1, sig.size):
             if sig[r] < self.gap * sig[r - 1]:
                 out.append(Vt[r:].T)
