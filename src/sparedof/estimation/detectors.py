@@ -326,7 +326,7 @@ class GapDetector(Detector):
         )
         self._triggered = trigger_ratio is None
 
-    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> np.ndarray | None:
+    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> list[np.ndarray]:
         if not self._triggered:
             d = est._pivots()
             if float(d.max()) <= self.trigger_ratio * float(d.min()):  # type: ignore[operator]
@@ -363,7 +363,7 @@ class PivotDetector(Detector):
         super().__init__(**kwargs)
         self.ratio = _positive("ratio", ratio)
 
-    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> np.ndarray | None:
+    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> list[np.ndarray]:
         d = est._pivots()
         order = np.argsort(d)[::-1]  # most wound-up first
         ds = d[order]
