@@ -25,7 +25,7 @@ def paper_like_log(duration: float = 6.0, dt: float = 0.033, detect_at: float = 
 
     rig = paper_rig(dt)
     robot = rig.robot
-    steps = int(round(duration / dt)) + 1
+    steps = round(duration / dt) + 1
     meta = {
         "scenario": "viz-test",
         "robot": robot.describe(),
@@ -34,7 +34,7 @@ def paper_like_log(duration: float = 6.0, dt: float = 0.033, detect_at: float = 
     }
     rec = LogRecorder(robot.nv, steps, robot.joint_names, meta)
     q0 = np.array(rig.q0, dtype=float)
-    k_det = int(round(detect_at / dt))
+    k_det = round(detect_at / dt)
     for k in range(steps):
         t = k * dt
         q = q0.copy()

@@ -225,6 +225,7 @@ class Playback:
         q: (F, n) joint positions of each frame, rad | m.
         joint_names: the n joint names.
         fps: frames per second of run time kept; speed: playback speed factor.
+        eye, target: where meshcat's camera looks from and at (world, m).
     """
 
     vis: Any
@@ -235,6 +236,8 @@ class Playback:
     joint_names: list[str]
     fps: float
     speed: float
+    eye: np.ndarray
+    target: np.ndarray
 
     def summary(self) -> dict[str, Any]:
         """The frames' steps, times and joint values (what the page embeds as JSON)."""
@@ -247,6 +250,11 @@ class Playback:
             "steps": self.steps.tolist(),
             "t": self.times.tolist(),
             "q": self.q.tolist(),
+            "view": {
+                "eye": self.eye.tolist(),
+                "target": self.target.tolist(),
+                "fov": scene.VIEW_FOV,
+            },
         }
 
 
@@ -356,6 +364,8 @@ def build(
         joint_names=list(log.joint_names),
         fps=float(fps),
         speed=float(speed),
+        eye=eye,
+        target=target,
     )
 
 

@@ -492,7 +492,13 @@ def draw_floor(
     )
 
 
-def set_view(vis: Any, eye: Iterable[float], target: Iterable[float], fov: float = 40.0) -> None:
+VIEW_FOV = 40.0
+"""Vertical field of view of meshcat's camera in sparedof's scenes, deg."""
+
+
+def set_view(
+    vis: Any, eye: Iterable[float], target: Iterable[float], fov: float = VIEW_FOV
+) -> None:
     """Point meshcat's camera from ``eye`` at ``target`` (world, m); vertical ``fov`` in deg."""
     import meshcat.geometry as mg
     import meshcat.transformations as tf

@@ -1,0 +1,123 @@
+"""The standalone playback page, loaded in a real headless Chromium (Debian's).
+
+The page is written offline (a Content-Security-Policy forbids any request),
+Chromium renders it with SwiftShader's software WebGL, and the screenshot must
+show the robot: not blank, and the arm4dof's orange link where the page's own
+camera puts it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from test_viz_playback import paper_like_log
+
+WIDTH, HEIGHT = 800, 600
+ORANGE_LINK = ("joint2", "joint3")  # arm4dof's link2 (URDF colour 0.95 0.55 0.15) spans these
+
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--no-first-run",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-quic",
+    # WebGL without a GPU: SwiftShader through ANGLE (what renders here)
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
+
+
+def chromium() -> str:
+    """Debian's chromium, or a failure that says how to install it."""
+    for candidate in (os.environ.get("SPAREDOF_CHROMIUM"), "/usr/bin/chromium", "chromium"):
+        if candidate and (path := shutil.which(candidate)):
+            return path
+    pytest.fail(
+        "Chromium is missing: the browser test needs Debian's chromium at /usr/bin/chromium. "
+        "Install it with `bash scripts/setup.sh --browser`."
+    )
+
+
+def screenshot(page: Path, out: Path, profile: Path) -> np.ndarray:
+    """Render ``page`` in headless Chromium with a new empty profile; the RGB pixels."""
+    from PIL import Image
+
+    profile.mkdir()
+    cmd = [
+        chromium(),
+        *CHROMIUM_FLAGS,
+        f"--user-data-dir={profile}",
+        f"--screenshot={out}",
+        f"--window-size={WIDTH},{HEIGHT}",
+        "--virtual-time-budget=4000",
+        "--enable-logging=stderr",
+        page.as_uri(),
+    ]
+    result = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and out.exists(), result.stderr[-2000:]
+    errors = [
+        line
+        for line in result.stderr.splitlines()
+        if "CONSOLE" in line and ("Uncaught" in line or "Refused" in line or "Error" in line)
+    ]
+    assert not errors, "\n".join(errors)  # no JS error, no request refused by the CSP
+    return np.asarray(Image.open(out).convert("RGB")).astype(int)
+
+
+def project(points: np.ndarray, eye: np.ndarray, target: np.ndarray, fov: float) -> np.ndarray:
+    """Pixels (N, 2) of world points in meshcat's perspective camera (z up, vertical fov)."""
+    fwd = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    f = (HEIGHT / 2) / np.tan(np.radians(fov) / 2)
+    rel = points - eye
+    depth = rel @ fwd
+    return np.stack(
+        [WIDTH / 2 + f * (rel @ right) / depth, HEIGHT / 2 - f * (rel @ up) / depth], axis=1
+    )
+
+
+@pytest.mark.browser
+def test_standalone_page_draws_the_robot(tmp_path: Path) -> None:
+    from sparedof import viz
+    from sparedof.robot import Robot
+
+    log = paper_like_log(duration=2.0, detect_at=1.0)
+    page = viz.write_html(log, tmp_path / "playback.html", autoplay=False)
+    img = screenshot(page, tmp_path / "shot.png", tmp_path / "profile")
+    assert img.shape == (HEIGHT, WIDTH, 3)
+    shutil.copy(
+        tmp_path / "shot.png", Path(os.environ.get("SPAREDOF_SHOTS", tmp_path)) / "shot.png"
+    )
+
+    # not blank: many distinct colours and real contrast
+    colours = np.unique(img.reshape(-1, 3) // 8, axis=0)
+    assert len(colours) > 50, len(colours)
+    assert img.std() > 10
+
+    # the orange link is drawn, where the page's camera projects it
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    orange = (r > 140) & (r - b > 100) & (g > 0.35 * r) & (g < 0.8 * r)
+    assert orange.sum() > 300, orange.sum()
+    view = viz.read_page_data(page.read_text())["view"]
+    robot = Robot.from_description(log.meta["robot"])
+    ends = np.array([robot.frame_position(log.q[0], f) for f in ORANGE_LINK])
+    uv = project(ends, np.array(view["eye"]), np.array(view["target"]), view["fov"])
+    ys, xs = np.nonzero(orange)
+    centre = uv.mean(axis=0)
+    assert np.hypot(xs.mean() - centre[0], ys.mean() - centre[1]) < 30, (xs.mean(), ys.mean(), uv)
+    lo, hi = uv.min(axis=0) - 30, uv.max(axis=0) + 30
+    inside = (xs > lo[0]) & (xs < hi[0]) & (ys > lo[1]) & (ys < hi[1])
+    assert inside.mean() > 0.9, inside.mean()
+    # and nowhere else: the top band of the sky is background
+    assert not orange[:100].any()
