@@ -96,9 +96,8 @@ def test_standalone_page_draws_the_robot(tmp_path: Path) -> None:
     page = viz.write_html(log, tmp_path / "playback.html", autoplay=False)
     img = screenshot(page, tmp_path / "shot.png", tmp_path / "profile")
     assert img.shape == (HEIGHT, WIDTH, 3)
-    shutil.copy(
-        tmp_path / "shot.png", Path(os.environ.get("SPAREDOF_SHOTS", tmp_path)) / "shot.png"
-    )
+    if os.environ.get("SPAREDOF_SHOTS"):  # keep the screenshot to look at
+        shutil.copy(tmp_path / "shot.png", Path(os.environ["SPAREDOF_SHOTS"]) / "playback.png")
 
     # not blank: many distinct colours and real contrast
     colours = np.unique(img.reshape(-1, 3) // 8, axis=0)
