@@ -7,16 +7,45 @@ never leak into a higher level's task, whatever the tolerances.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+
+from sparedof.errors import NonFiniteError
+
+_svd_f: Any = None
+try:  # numpy's own SVD kernel, without the ~9 µs of checks of np.linalg.svd
+    from numpy.linalg import _umath_linalg
+
+    _svd_f = _umath_linalg.svd_f
+except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
+    pass
+
+
+def svd_full(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Full SVD A = U diag(s) Vt (U m×m, Vt n×n), s descending.
+
+    Raises:
+        NonFiniteError: A holds NaN or inf (a task gave a non-finite error or Jacobian).
+    """
+    if _svd_f is not None and A.size:
+        U, s, Vt = _svd_f(A, signature="d->ddd")
+        if s.size and not s[0] < np.inf:  # NaN and inf both fail this
+            raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
+        return U, s, Vt
+    if not np.all(np.isfinite(A)):
+        raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
+    return np.linalg.svd(A, full_matrices=True)
 
 
 def rank_of(s: np.ndarray, rtol: float, atol: float) -> int:
     """Number of singular values above max(rtol·σ_max, atol)."""
     if s.size == 0:
         return 0
-    tol = max(rtol * float(s[0]), atol)
+    values = s.tolist()  # sorted descending and short (≤ n): plain floats are fastest
+    tol = max(rtol * values[0], atol)
     r = 0
-    for x in s:  # s is sorted descending and short (≤ n)
+    for x in values:
         if x > tol:
             r += 1
         else:

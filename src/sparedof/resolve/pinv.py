@@ -18,8 +18,9 @@ def damped_solve(
     if rank == 0:
         return np.zeros(Vt.shape[1])
     sr = s[:rank]
-    coef = (U[:, :rank].T @ b) * (sr / (sr * sr + damping * damping))
-    return Vt[:rank].T @ coef
+    coef = (b @ U[:, :rank]) * (sr / (sr * sr + damping * damping))
+    out: np.ndarray = coef @ Vt[:rank]
+    return out
 
 
 def saturate(v: np.ndarray, v_max: np.ndarray) -> float:
@@ -29,8 +30,8 @@ def saturate(v: np.ndarray, v_max: np.ndarray) -> float:
     the tasks; only its speed is reduced.
     """
     scale = 1.0
-    for vi, mi in zip(v, v_max, strict=True):
-        a = abs(float(vi))
+    for vi, mi in zip(v.tolist(), v_max.tolist(), strict=True):
+        a = abs(vi)
         if a * scale > mi:
             scale = mi / a
     if scale < 1.0:

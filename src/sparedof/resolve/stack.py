@@ -14,14 +14,15 @@ the same SVD that gives the level's rank, singular values and (pinv) its step.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from sparedof.errors import ConfigurationError, ShapeError, SolverNotFound
-from sparedof.resolve.free_space import intersect, null_from_svd, rank_of
+from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError, SolverNotFound
+from sparedof.resolve.free_space import intersect, null_from_svd, rank_of, svd_full
 from sparedof.resolve.pinv import damped_solve, saturate
 from sparedof.tasks.base import State, Task, check_positive
 from sparedof.tasks.joint_limits import JointLimits, as_limits
@@ -174,6 +175,9 @@ class Stack:
             setup. ``build_qp`` returns the same problem either way.
         qp_shortcut: in qp, take a level's unconstrained optimum (exact, from its SVD)
             without calling the solver when it already satisfies the limits.
+        avoidance_level: pinv only: where the limit-avoidance task goes. None (default)
+            puts it below every level; k puts it just above user level k (e.g. 1: below
+            the primary task, above a full posture that would leave it no room).
         qp_options: extra keyword arguments for the QP solver.
     """
 
@@ -188,6 +192,7 @@ class Stack:
         atol: float = 1e-9,
         osqp_workspace: bool = True,
         qp_shortcut: bool = True,
+        avoidance_level: int | None = None,
         qp_options: dict[str, Any] | None = None,
     ) -> None:
         if solver not in SOLVERS:
@@ -218,6 +223,11 @@ class Stack:
         self.atol = check_positive("atol", atol, allow_zero=True)
         self.osqp_workspace = bool(osqp_workspace)
         self.qp_shortcut = bool(qp_shortcut)
+        if avoidance_level is not None and not 0 <= avoidance_level <= len(self.levels):
+            raise ConfigurationError(
+                f"avoidance_level must be in 0..{len(self.levels)} or None, got {avoidance_level}"
+            )
+        self.avoidance_level = avoidance_level
         self.qp_options = dict(qp_options or {})
         self._avoid = (
             Level([lim.avoidance for lim in self.limits], name="limits") if self.limits else None
@@ -273,9 +283,12 @@ class Stack:
         """Joint velocity command for this control step, (n,), rad/s | m/s."""
         dt = check_positive("dt", dt)
         self.observe(state)
-        if self.solver == "pinv":
-            return self._solve_pinv(state)
-        return self._qp_engine().solve(state, dt)
+        pinv = self.solver == "pinv"
+        v = self._solve_pinv(state) if pinv else self._qp_engine().solve(state, dt)
+        if not math.isfinite(v.sum()):  # NaN or inf: a task gave a non-finite error
+            errors = {t.name: t.error(state).tolist() for t in self.tasks}
+            raise NonFiniteError(f"non-finite joint velocity {v.tolist()}; task errors {errors}")
+        return v
 
     def _level_step(
         self, level: Level, state: State, Z: np.ndarray | None, v: np.ndarray
@@ -284,7 +297,7 @@ class Stack:
         J, r, nulls = level.assemble(state)
         A = J if Z is None else J @ Z
         b = r - J @ v
-        U, s, Vt = np.linalg.svd(A, full_matrices=True)
+        U, s, Vt = svd_full(A)
         rank = rank_of(s, self.rtol, self.atol)
         return A, b, U, s, Vt, rank, nulls
 
@@ -304,11 +317,19 @@ class Stack:
         v = np.zeros(n)
         Z: np.ndarray | None = None  # None stands for the identity
         report = []
-        levels = self.levels if self._avoid is None else [*self.levels, self._avoid]
+        levels = self.levels
+        if self._avoid is not None:
+            at = len(levels) if self.avoidance_level is None else self.avoidance_level
+            levels = [*levels[:at], self._avoid, *levels[at:]]
         for level in levels:
             r_free = n if Z is None else Z.shape[1]
             if r_free == 0:
                 report.append(_empty_report(level, n, v))
+                continue
+            if level is self._avoid and not self._avoidance_active(q):
+                # every joint in its safe zone: the task is empty and leaves Z as it is
+                F = np.eye(n) if Z is None else Z
+                report.append(LevelReport(level.name, 0, np.zeros(0), F, v, False))
                 continue
             _, b, U, s, Vt, rank, nulls = self._level_step(level, state, Z, v)
             w = damped_solve(U, s, Vt, rank, b, level.damping)
@@ -323,6 +344,13 @@ class Stack:
             self.saturation = saturate(v, vmax)
         self.report = report
         return v
+
+    def _avoidance_active(self, q: np.ndarray) -> bool:
+        active = False
+        for lim in self.limits:
+            lim.avoidance.activation(q)
+            active = active or lim.avoidance.active
+        return active
 
     # ------------------------------------------------------------------- qp
     def _qp_engine(self) -> Any:

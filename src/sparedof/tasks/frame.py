@@ -9,6 +9,7 @@ d/dt log₃(R* Rᵀ) ≈ −ω, so v = J⁺ K e drives the error to zero.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -22,7 +23,7 @@ MODES = ("position", "pose")
 
 def _as_target(value: Any, mode: str) -> tuple[np.ndarray, np.ndarray | None]:
     """(p*, R* or None) from a (3,) point, a 4×4 matrix or anything with translation/rotation."""
-    if hasattr(value, "translation") and hasattr(value, "rotation"):
+    if not isinstance(value, np.ndarray) and hasattr(value, "rotation"):
         p, R = np.array(value.translation, dtype=float), np.array(value.rotation, dtype=float)
     else:
         a = np.asarray(value, dtype=float)
@@ -32,7 +33,7 @@ def _as_target(value: Any, mode: str) -> tuple[np.ndarray, np.ndarray | None]:
             p, R = a[:3, 3].copy(), a[:3, :3].copy()
         else:
             raise ShapeError("FrameTask target", "(3,) point, (4, 4) pose or pin.SE3", a.shape)
-    if not np.all(np.isfinite(p)) or (R is not None and not np.all(np.isfinite(R))):
+    if not (math.isfinite(p.sum()) and (R is None or math.isfinite(R.sum()))):
         raise ConfigurationError(f"FrameTask target holds non-finite values: {value!r}")
     if mode == "pose" and R is None:
         raise ConfigurationError("FrameTask(mode='pose') needs a pose target (4×4 or pin.SE3)")
@@ -97,7 +98,12 @@ class FrameTask(Task):
         self._rows = np.flatnonzero(sel)
         self._full = bool(sel.all())
         self._e6 = np.zeros(rows)
+        self._J = np.zeros((self._rows.size, robot.nv))
         self._key: tuple[float, bytes] | None = None
+        # a private Pinocchio Data: the task's kinematics never disturb the robot's cache
+        self._model = robot.model
+        self._data = robot.model.createData()
+        self._identity_q = robot.model.nq == robot.nv  # no continuous joint: q is Pinocchio's
 
     @property
     def size(self) -> int:
@@ -107,16 +113,27 @@ class FrameTask(Task):
         key = (float(state.t), np.asarray(state.q).tobytes())
         if key == self._key:
             return
+        import pinocchio as pin
+
         if self._target_fn is not None:
             self._p, self._R = _as_target(self._target_fn(state.t), self.mode)
+        q = state.q
+        if q.shape != (self.robot.nv,):
+            raise ShapeError(f"{self.name}: state.q", f"({self.robot.nv},)", q.shape)
+        q_pin = q if self._identity_q else self.robot.to_pinocchio(q)
+        # one call: forward kinematics, this frame's placement and its Jacobian
+        J = pin.computeFrameJacobian(
+            self._model, self._data, q_pin, self.frame_id, pin.LOCAL_WORLD_ALIGNED
+        )
+        M = self._data.oMf[self.frame_id]
+        e = self._e6
         if self.mode == "position":
-            self._e6[:] = self._p - self.robot.frame_position(state.q, self.frame_id)
+            e[:] = self._p - M.translation
+            J = J[:3]
         else:
-            import pinocchio as pin
-
-            M = self.robot.frame_placement(state.q, self.frame_id)
-            self._e6[:3] = self._p - M.translation
-            self._e6[3:] = pin.log3(self._R @ M.rotation.T)
+            e[:3] = self._p - M.translation
+            e[3:] = pin.log3(self._R @ M.rotation.T)
+        self._J = J if self._full else J[self._rows]
         self._key = key
 
     def observe(self, state: State) -> None:
@@ -129,11 +146,8 @@ class FrameTask(Task):
 
     def jacobian(self, state: State) -> np.ndarray:
         """World-aligned frame Jacobian rows, (size, n), m/rad and rad/rad."""
-        if self.mode == "position":
-            J = self.robot.point_jacobian(state.q, self.frame_id)
-        else:
-            J = self.robot.frame_jacobian(state.q, self.frame_id)
-        return J if self._full else J[self._rows]
+        self._update(state)
+        return self._J
 
     def metrics(self) -> dict[str, Any]:
         return {"error": self._e6[self._rows].copy()}

@@ -169,51 +169,56 @@ class LimitAvoidance(Task):
         self._J = np.zeros((n, n))
         self._e = np.zeros(n)
         self._a = np.zeros(n)
+        # plain floats for the per-joint loop (infinite limits never activate)
+        self._lo_l = self._safe_lo.tolist()
+        self._hi_l = self._safe_hi.tolist()
+        self._w_l = self._width.tolist()
+        self._key: bytes | None = None
+        self.active = False
 
     @property
     def size(self) -> int:
         return self.limits.n
 
+    def _update(self, q: np.ndarray) -> None:
+        """Activation, error and Jacobian at q, in one pass of plain floats (n is small)."""
+        key = q.tobytes()
+        if key == self._key:
+            return
+        a, e, J = self._a, self._e, self._J
+        lo, hi, width = self._lo_l, self._hi_l, self._w_l
+        for i, qi in enumerate(q.tolist()):
+            if qi < lo[i]:
+                x = (lo[i] - qi) / width[i]
+                bound = lo[i]
+            elif qi > hi[i]:
+                x = (qi - hi[i]) / width[i]
+                bound = hi[i]
+            else:
+                a[i] = e[i] = J[i, i] = 0.0
+                continue
+            if x > 1.0:
+                x = 1.0
+            ai = x * x * (3.0 - 2.0 * x)
+            a[i] = J[i, i] = ai
+            e[i] = ai * (bound - qi)
+        self.active = bool(a.any())
+        self._key = key
+
     def activation(self, q: np.ndarray) -> np.ndarray:
         """a_i ∈ [0, 1] per joint: 0 in the safe zone, 1 past the critical boundary."""
-        a = self._a
-        for i in range(self.limits.n):
-            if not self._finite[i]:
-                a[i] = 0.0
-                continue
-            qi = float(q[i])
-            if qi < self._safe_lo[i]:
-                x = (self._safe_lo[i] - qi) / self._width[i]
-            elif qi > self._safe_hi[i]:
-                x = (qi - self._safe_hi[i]) / self._width[i]
-            else:
-                a[i] = 0.0
-                continue
-            x = min(x, 1.0)
-            a[i] = x * x * (3.0 - 2.0 * x)
-        return a
+        self._update(np.asarray(q, dtype=float))
+        return self._a
 
     def error(self, state: State) -> np.ndarray:
         """a_i·(q_safe,i − q_i), rad."""
-        q = state.q
-        a = self.activation(q)
-        e = self._e
-        for i in range(self.limits.n):
-            if a[i] == 0.0:
-                e[i] = 0.0
-            elif q[i] < self._safe_lo[i]:
-                e[i] = a[i] * (self._safe_lo[i] - q[i])
-            else:
-                e[i] = a[i] * (self._safe_hi[i] - q[i])
-        return e
+        self._update(state.q)
+        return self._e
 
     def jacobian(self, state: State) -> np.ndarray:
         """diag(a), (n, n)."""
-        a = self.activation(state.q)
-        J = self._J
-        for i in range(self.limits.n):
-            J[i, i] = a[i]
-        return J
+        self._update(state.q)
+        return self._J
 
     def metrics(self) -> dict[str, Any]:
         return {"activation": self._a.copy()}

@@ -94,7 +94,8 @@ class Posture(Task):
         S[np.arange(len(idx)), idx] = 1.0
         self._S = read_only(S)
         self._e = np.zeros(len(idx))
-        self._q_sel = np.zeros(len(idx))
+        self._idx = np.array(idx, dtype=np.intp)
+        self._all = idx == list(range(n))
 
     @property
     def size(self) -> int:
@@ -106,8 +107,10 @@ class Posture(Task):
         if q.shape != (self.n,):
             raise ShapeError(f"{self.name}: state.q", f"({self.n},)", q.shape)
         e = self._e
-        for k, i in enumerate(self.indices):
-            e[k] = self.target[k] - q[i]
+        if self._all:
+            np.subtract(self.target, q, out=e)
+        else:
+            np.subtract(self.target, q[self._idx], out=e)
         return e
 
     def jacobian(self, state: State) -> np.ndarray:

@@ -46,8 +46,14 @@ class Probe(Task):
             which is what accumulates ``excitation``).
         amplitude: a, the multisine's amplitude per joint, rad/s | m/s.
         frequency: f, lowest frequency of the multisine, Hz (the joints use f … 2f).
+            Choose it so that a few periods fit in the estimator's memory
+            (about dt / (1 − ρ) s): the probe must turn through every direction
+            within it.
         threshold: excitation (step-equivalents) a direction needs before the probe
             leaves it; default 2.5× the detector's ``min_excitation``.
+        directions: ``"unexcited"``: probe only the directions below ``threshold``
+            (alongside a running task); ``"all"``: every joint direction, until all
+            are above it (an identification phase, with the task switched off).
         duration: stop probing after this time, s, whatever is left (None: no limit).
         start: start probing at this time, s.
         seed: seed of the multisine's phases.
@@ -63,9 +69,10 @@ class Probe(Task):
         self,
         estimator: Any,
         amplitude: float = 0.05,
-        frequency: float = 0.7,
+        frequency: float = 2.0,
         *,
         threshold: float | None = None,
+        directions: str = "unexcited",
         duration: float | None = None,
         start: float = 0.0,
         seed: int = 0,
@@ -89,6 +96,11 @@ class Probe(Task):
             threshold = 2.5 * float(getattr(estimator.detector, "min_excitation", 2.0))
         self.threshold = check_positive(f"{name}: threshold", threshold)
         self.duration = None if duration is None else check_positive(f"{name}: duration", duration)
+        if directions not in ("unexcited", "all"):
+            raise ConfigurationError(
+                f"{name}: directions must be 'unexcited' or 'all', got {directions!r}"
+            )
+        self.directions = directions
         self.start = check_positive(f"{name}: start", start, allow_zero=True)
         n = int(np.shape(estimator.J)[1])
         self.n = n
@@ -122,6 +134,8 @@ class Probe(Task):
             if w[0] >= self.threshold or over:
                 self.active = False
                 self.finished_at = t
+            elif self.directions == "all":
+                self._V = Q
             else:
                 self._V = Q[:, w < self.threshold]
         k = self._V.shape[1]

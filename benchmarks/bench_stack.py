@@ -1,0 +1,220 @@
+"""One full control step of a priority stack, pinv and qp, against pink's ``solve_ik``.
+
+    python -m benchmarks.bench_stack            # from the repo root
+
+A step is everything a controller does per sample: the tasks observe the state
+(the adaptive servo measures its features through Pinocchio and updates its
+estimator), then the stack resolves. Each step is timed in closed loop
+(q ← q + dt·v), so estimators, active sets and warm starts evolve as in a run.
+
+Groups:
+
+- **paper rig, 2 levels**: AdaptiveVisualServo (8 features, UD estimator, gap
+  detector) + Posture Q = (θ₃ + π/3)².
+- **Panda, 3 levels, model**: FrameTask (pose, 6) + Posture (7) + JointLimits.
+- **Panda, 3 levels, adaptive**: AdaptiveVisualServo (3 hand points, 2 cameras,
+  12 features, UD estimator) + Posture (7) + JointLimits.
+
+pink (an optional benchmark dependency) solves the equivalent weighted Panda
+problem in the same process: its FrameTask on the hand (position and orientation
+cost 1) and PostureTask (cost 1e-3), with its configuration and velocity limits,
+one QP per step; the time includes ``Configuration.update`` (its forward
+kinematics), as ours includes the tasks' kinematics.
+
+"qp" rows: ``ws`` = one osqp.OSQP workspace per level updated between steps,
+``qpsolvers`` = through ``qpsolvers.solve_problem`` (a setup per call);
+``shortcut`` = a level takes its unconstrained optimum (from its SVD) without a
+solver call when no limit would be violated, ``forced`` = the solver is called
+on every level of every step.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from benchmarks.harness import Bench
+from sparedof.resolve import Stack
+from sparedof.tasks import AdaptiveVisualServo, FrameTask, JointLimits, Posture, State
+
+DT = 0.01
+
+
+def _loop(stack: Stack, q0: np.ndarray, dt: float = DT) -> Callable[[], object]:
+    """A closure doing one closed-loop control step per call."""
+    box = {"q": q0.copy(), "k": 0}
+
+    def step() -> object:
+        k = box["k"]
+        q = box["q"]
+        v = stack.solve(State(k * dt, q), dt)
+        box["q"] = q + dt * v
+        box["k"] = k + 1
+        return v
+
+    return step
+
+
+# ------------------------------------------------------------------- paper
+def paper_stack(solver: str, **kw: Any) -> tuple[Stack, np.ndarray]:
+    from sparedof.features import paper_rig
+
+    rig = paper_rig()
+    servo = AdaptiveVisualServo(
+        lambda s: rig.features.value(s.q),
+        rig.target,
+        J0=100.0 * np.vstack([np.eye(4)] * 2),
+        rho=0.8,
+        detector="gap",
+        gain=10.0,
+        damping=20.0,
+    )
+    stack = Stack([servo, Posture(4, {2: -math.pi / 3}, gain=1.0)], solver=solver, **kw)
+    return stack, rig.q0.copy()
+
+
+# ------------------------------------------------------------------- panda
+def panda_setup() -> dict[str, Any]:
+    from sparedof.robot import Robot
+
+    robot = Robot.load("panda")
+    q0 = 0.5 * (robot.q_min + robot.q_max)
+    q0[3] = -1.8
+    M0 = robot.frame_placement(q0, "panda_hand")
+    center = np.array(M0.translation)
+
+    def pose(t: float) -> np.ndarray:
+        T = np.array(M0.homogeneous)
+        T[:3, 3] = center + 0.1 * np.array([0.0, math.cos(t) - 1.0, math.sin(t)])
+        return T
+
+    return {"robot": robot, "q0": q0, "pose": pose, "center": center}
+
+
+def panda_model_stack(setup: dict[str, Any], solver: str, **kw: Any) -> Stack:
+    robot = setup["robot"]
+    frame = FrameTask(robot, "panda_hand", setup["pose"], gain=10.0, mode="pose")
+    posture = Posture(robot, setup["q0"], gain=1.0)
+    return Stack([frame, posture], limits=JointLimits(robot), solver=solver, **kw)
+
+
+def panda_adaptive_stack(setup: dict[str, Any], solver: str, **kw: Any) -> Stack:
+    from sparedof.camera import StereoRig
+    from sparedof.features import FramePoints, ImageFeatures, ImageTarget
+    from sparedof.trajectories import Circle
+
+    robot, q0, center = setup["robot"], setup["q0"], setup["center"]
+    points = FramePoints(
+        robot, "panda_hand", offsets=[[0.05, 0.0, 0.05], [-0.05, 0.0, 0.05], [0.0, 0.05, 0.1]]
+    )
+    eyes = [center + np.array([1.0, 0.3, 0.2]), center + np.array([1.0, -0.3, 0.2])]
+    cameras = StereoRig.looking_at(center, eyes, f=800.0)
+    features = ImageFeatures(cameras, points)
+    path = Circle(center, 0.1, 2 * math.pi, 1000, normal=(1.0, 0.0, 0.0))
+    target = ImageTarget(cameras, points.positions(q0), path)
+    servo = AdaptiveVisualServo(
+        lambda s: features.value(s.q),
+        target,
+        J0=features.jacobian(q0),  # the prior: the model at the start, then learned
+        rho=0.95,
+        detector="gap",
+        gain=5.0,
+        damping=5.0,
+    )
+    posture = Posture(robot, q0, gain=1.0)
+    return Stack([servo, posture], limits=JointLimits(robot), solver=solver, **kw)
+
+
+def pink_step(setup: dict[str, Any], qp_solver: str) -> Callable[[], object]:
+    import pink
+    import pinocchio as pin
+    from pink.tasks import FrameTask as PinkFrame
+    from pink.tasks import PostureTask
+
+    robot = setup["robot"]
+    model, data = robot.model, robot.model.createData()
+    conf = pink.Configuration(model, data, robot.to_pinocchio(setup["q0"]))
+    frame = PinkFrame("panda_hand", position_cost=1.0, orientation_cost=1.0, gain=1.0)
+    posture = PostureTask(cost=1e-3)
+    posture.set_target(robot.to_pinocchio(setup["q0"]))
+    tasks = [frame, posture]
+    box = {"k": 0}
+
+    def step() -> object:
+        k = box["k"]
+        frame.set_target(pin.SE3(setup["pose"](k * DT)))
+        v = pink.solve_ik(conf, tasks, DT, solver=qp_solver, safety_break=False)
+        conf.integrate_inplace(v, DT)  # also updates its kinematics
+        box["k"] = k + 1
+        return v
+
+    return step
+
+
+def main() -> None:
+    bench = Bench(
+        "stack",
+        "One control step of a priority stack (pinv, qp) and pink's solve_ik",
+        notes=__doc__.split("Groups:", 1)[1] if __doc__ else "",
+    )
+    # ---------------------------------------------------------- paper rig
+    g = "paper rig, 2 levels (adaptive servo + posture)"
+    stack, q0 = paper_stack("pinv")
+    bench.time("pinv", _loop(stack, q0, 0.033), group=g, baseline=True)
+    for label, kw in [
+        ("qp osqp ws shortcut", {"qp_solver": "osqp"}),
+        ("qp osqp ws forced", {"qp_solver": "osqp", "qp_shortcut": False}),
+        (
+            "qp osqp qpsolvers forced",
+            {"qp_solver": "osqp", "qp_shortcut": False, "osqp_workspace": False},
+        ),
+        ("qp daqp shortcut", {"qp_solver": "daqp"}),
+        ("qp daqp forced", {"qp_solver": "daqp", "qp_shortcut": False}),
+        ("qp proxqp forced", {"qp_solver": "proxqp", "qp_shortcut": False}),
+    ]:
+        stack, q0 = paper_stack("qp", **kw)
+        bench.time(label, _loop(stack, q0, 0.033), group=g)
+
+    # ---------------------------------------------------------- Panda
+    setup = panda_setup()
+    rows: list[tuple[str, Callable[[dict[str, Any], str], Stack], str, dict[str, Any]]] = []
+    for kind, build in (("model", panda_model_stack), ("adaptive", panda_adaptive_stack)):
+        rows += [
+            (kind, build, "pinv", {}),
+            (kind, build, "qp osqp ws shortcut", {"qp_solver": "osqp"}),
+            (kind, build, "qp osqp ws forced", {"qp_solver": "osqp", "qp_shortcut": False}),
+            (
+                kind,
+                build,
+                "qp osqp qpsolvers forced",
+                {"qp_solver": "osqp", "qp_shortcut": False, "osqp_workspace": False},
+            ),
+            (kind, build, "qp daqp forced", {"qp_solver": "daqp", "qp_shortcut": False}),
+        ]
+    pink_daqp = bench.time("pink solve_ik + daqp", pink_step(setup, "daqp"), group="Panda pink")
+    pink_osqp = bench.time("pink solve_ik + osqp", pink_step(setup, "osqp"), group="Panda pink")
+    for kind in ("model", "adaptive"):
+        g = f"Panda, 3 levels, {kind}"
+        bench.add(
+            "pink solve_ik + daqp (above)",
+            pink_daqp.median_s,
+            pink_daqp.q1_s,
+            pink_daqp.q3_s,
+            group=g,
+            baseline=True,
+        )
+        for k2, build, label, kw in rows:
+            if k2 != kind:
+                continue
+            solver = "pinv" if label == "pinv" else "qp"
+            stack = build(setup, solver, **kw)
+            row = bench.time(label, _loop(stack, setup["q0"]), group=g)
+            row.note = f"{row.median_s / pink_osqp.median_s:.2f}× pink+osqp"
+    bench.write()
+
+
+if __name__ == "__main__":
+    main()
