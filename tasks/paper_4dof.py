@@ -15,6 +15,19 @@ on the hand seen by two cameras (8 features), the points moving on a circle of
 0.1 m diameter, 5 s a turn, 10 turns; K = 10 1/s, damping 20 px/rad, posture
 gain 1 1/s; sampling period 33 ms (video rate) by default.
 
+Two choices the paper leaves open, measured on this rig (see docs/summary.md):
+
+- ``gap = 0.02``: the gap detector's threshold. σ₃/σ₂ of the true feature Jacobian
+  is only 0.05–0.07 here, so the library's 0.05 latches a second, false direction.
+- ``probe = 0.05`` rad/s: a ±probe/K excitation of the posture on alternate control
+  steps (:class:`AlternatingProbe`). The true null direction turns by about 45° while
+  θ₃ goes from +π/6 to −π/3. In closed loop the servo cancels the image effect of
+  the motion along the detected direction N, so without excitation the estimator
+  never sees J·N grow and N ends ≈ 23° from the truth. A sign flip every step is
+  too fast for the servo to cancel, so the estimator keeps seeing J·N; its image
+  cost is |J n|·probe·Δt, which vanishes as N becomes right (measured: none).
+  ``--param probe=0`` turns it off.
+
     sparedof run tasks/paper_4dof.py --param case=2 --param detector=pivot --param dt=0.01
 """
 
@@ -27,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.scenario import JointGoal, Run, Scenario
+from sparedof.tasks.base import State, Task
 
 DESCRIPTION = (
     "Hosoda & Asada's 4-DoF arm tracking a circle with two cameras: case 1 without "
@@ -43,6 +57,8 @@ PARAMETERS: dict[str, Any] = {
     "gain": 10.0,  # 1/s, servo gain K
     "damping": 20.0,  # px/rad, damped least squares of the servo level
     "posture_gain": 1.0,  # 1/s
+    "gap": 0.02,  # gap detector: latch when sigma_{r+1} / sigma_r < gap
+    "probe": 0.05,  # rad/s, alternating excitation of the posture (0: none)
     "theta3_goal": -math.pi / 3,  # rad
     "solver": "pinv",  # stack resolution
     "limits": False,  # add joint-limit avoidance (not in the paper)
@@ -63,6 +79,47 @@ POSTURE = "posture"
 THETA3 = "joint3"
 
 
+class AlternatingProbe(Task):
+    """A task whose error gets ±amplitude/K added on alternate control steps.
+
+    The wrapped task's Jacobian, null space and metrics are unchanged. The excitation
+    flips sign every control step (the Nyquist rate), so its mean is zero and the
+    joints it moves wander by at most amplitude·Δt; the adaptive task above cannot
+    cancel it within the step, so its estimator keeps seeing what motion along the
+    spared direction does to the image.
+
+    Args:
+        task: the task to excite (e.g. the posture); its name and gain are kept.
+        amplitude: velocity of the excitation, rad/s (0: the task unchanged).
+        dt: the control period, s (to count the steps from ``state.t``).
+    """
+
+    def __init__(self, task: Task, amplitude: float, dt: float) -> None:
+        super().__init__(task.name, task.gain, task.weight, task.damping)
+        self.inner = task
+        self.amplitude = float(amplitude)
+        self.dt = float(dt)
+
+    def observe(self, state: State) -> None:
+        self.inner.observe(state)
+
+    def error(self, state: State) -> np.ndarray:
+        e = self.inner.error(state)
+        if self.amplitude == 0.0 or self.gain == 0.0:
+            return e
+        sign = 1.0 if round(state.t / self.dt) % 2 else -1.0
+        return e + sign * self.amplitude / self.gain
+
+    def jacobian(self, state: State) -> np.ndarray:
+        return self.inner.jacobian(state)
+
+    def null_space(self, state: State) -> np.ndarray | None:
+        return self.inner.null_space(state)
+
+    def metrics(self) -> dict[str, Any]:
+        return self.inner.metrics()
+
+
 def _case(params: dict[str, Any], detect: bool) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import paper_rig
@@ -79,12 +136,14 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         quantize_px=params["quantize_px"] or None,
         seed=params["seed"],
     )
+    options = {"gap": params["gap"]} if detect and params["detector"] == "gap" else {}
     estimator = JacobianEstimator(
         100.0 * np.vstack([np.eye(n), np.eye(n)]),
         rho=params["rho"],
         P0=np.eye(n),
         covariance=params["covariance"],
         detector=params["detector"] if detect else None,
+        **options,
     )
     servo = AdaptiveVisualServo(
         sensor,
@@ -94,8 +153,10 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         damping=params["damping"],
         name=SERVO,
     )
-    posture = Posture(
-        robot, {THETA3: params["theta3_goal"]}, gain=params["posture_gain"], name=POSTURE
+    posture = AlternatingProbe(
+        Posture(robot, {THETA3: params["theta3_goal"]}, gain=params["posture_gain"], name=POSTURE),
+        params["probe"],
+        params["dt"],
     )
     limits = [JointLimits(robot)] if params["limits"] else []
     stack = Stack([servo, posture], limits=limits, solver=params["solver"])
