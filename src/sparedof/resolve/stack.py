@@ -28,6 +28,8 @@ from sparedof.tasks.base import State, Task, check_positive
 from sparedof.tasks.joint_limits import JointLimits, as_limits
 
 SOLVERS = ("pinv", "qp")
+_ONE = np.ones((1, 1))
+_ONE.flags.writeable = False
 
 
 class Level:
@@ -297,7 +299,17 @@ class Stack:
         J, r, nulls = level.assemble(state)
         A = J if Z is None else J @ Z
         b = r - J @ v
-        U, s, Vt = svd_full(A)
+        if A.shape[1] == 1:
+            # one free direction left: the SVD of a column is its norm (no LAPACK call)
+            norm = math.sqrt(float(A[:, 0] @ A[:, 0]))
+            if not math.isfinite(norm):
+                raise NonFiniteError(f"level {level.name!r}: non-finite Jacobian {J.tolist()}")
+            U = np.zeros((A.shape[0], 1))
+            if norm > 0.0:
+                U[:, 0] = A[:, 0] / norm
+            s, Vt = np.array([norm]), _ONE
+        else:
+            U, s, Vt = svd_full(A)
         rank = rank_of(s, self.rtol, self.atol)
         return A, b, U, s, Vt, rank, nulls
 

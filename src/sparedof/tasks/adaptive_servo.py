@@ -80,6 +80,9 @@ class AdaptiveVisualServo(Task):
             x_d = as_vector(f"{name}: target", target, self.m)
             self._target = lambda t: x_d
         self._sensor = sensor
+        # public, so the simulator finds the features and world target (playback, truth)
+        self.sensor = sensor
+        self.target = target
         self.detections: list[Detection] = []
         self.step = 0
         self._q_prev: np.ndarray | None = None
