@@ -22,6 +22,9 @@ def _write_json(path: Path, data: Any) -> Path:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would make the summary private
     try:
         with os.fdopen(fd, "w") as fh:
             json.dump(_finite(data), fh, indent=2, allow_nan=False, default=_json_default)

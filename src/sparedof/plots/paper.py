@@ -28,13 +28,15 @@ _COLORS = {"case1": "tab:blue", "case2": "tab:red"}
 _TASK = "servo"
 
 
-def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 3.6)) -> Any:
+def _figure(
+    rows: int = 1, cols: int = 1, size: tuple[float, float] = (7.0, 3.6), sharey: Any = False
+) -> Any:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, dpi=120, layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, cols, squeeze=False)
+    axes = fig.subplots(rows, cols, squeeze=False, sharey=sharey)
     return fig, axes
 
 
@@ -77,7 +79,18 @@ def fig2(logs: Mapping[str, Log], path: Path, feature: int = 0) -> Path:
             err = data["x"][:, feature] - data["x_d"][:, feature]
         else:
             err = -data["error"][:, feature]
-        ax.plot(log.t, err, color=_color(name, i), linewidth=0.9, label=_label(name, log))
+        after = log.t >= 1.0
+        rms = float(np.sqrt(np.mean(err[after] ** 2))) if after.any() else float("nan")
+        # the cases overlap when the spared direction costs the servo nothing: draw
+        # the first wide and pale, the others thin and dashed on top
+        style = {"linewidth": 3.0, "alpha": 0.45} if i == 0 else {"linewidth": 1.0, "ls": "--"}
+        ax.plot(
+            log.t,
+            err,
+            color=_color(name, i),
+            label=f"{_label(name, log)}; RMS after 1 s {rms:.2f} px",
+            **style,
+        )
     ax.axhline(0.0, color="0.6", linewidth=0.6)
     ax.set_xlabel("time t (s)")
     ax.set_ylabel("x₁ − x₁d (px)")
@@ -110,7 +123,8 @@ def fig3(
 def detection_figure(logs: Mapping[str, Log], path: Path) -> Path:
     """Per run: the pivots 1/d_j (top) and the singular values of Ĵ (bottom), over time."""
     names = list(logs)
-    fig, axes = _figure(2, len(names), size=(5.0 * len(names), 6.0))
+    fig, axes = _figure(2, len(names), size=(5.0 * len(names), 6.0), sharey="row")
+    floor = 1e-2  # px/rad: a truncated (zero) singular value is drawn here
     for c, name in enumerate(names):
         log = logs[name]
         task = _primary(log)
@@ -126,14 +140,24 @@ def detection_figure(logs: Mapping[str, Log], path: Path) -> Path:
         else:
             top.text(0.5, 0.5, "no UD pivots recorded", ha="center", transform=top.transAxes)
         top.set_title(f"{_label(name, log)}\ninformation pivots 1/d_j", fontsize=9)
-        top.set_ylabel("1/d_j (rad⁻²)")
+        top.set_ylabel("1/d_j (rad²)")
         if "sigma" in data:
             sigma = np.asarray(data["sigma"], dtype=float)
             for j in range(sigma.shape[1]):
                 bottom.semilogy(
-                    log.t, np.maximum(sigma[:, j], 1e-6), linewidth=0.9, label=f"σ{j + 1}"
+                    log.t, np.maximum(sigma[:, j], floor), linewidth=0.9, label=f"σ{j + 1}"
                 )
-            bottom.legend(loc="lower right", fontsize=7, ncol=2)
+            if np.any(sigma < floor):
+                bottom.text(
+                    0.98,
+                    0.04,
+                    "σ at the bottom edge: 0 (truncated after the latch)",
+                    ha="right",
+                    fontsize=7,
+                    transform=bottom.transAxes,
+                )
+            bottom.set_ylim(bottom=floor / 2)
+            bottom.legend(loc="center right", fontsize=7, ncol=2)
         bottom.set_title("singular values of the estimate Ĵ", fontsize=9)
         bottom.set_ylabel("σ_j (px/rad)")
         bottom.set_xlabel("time t (s)")
