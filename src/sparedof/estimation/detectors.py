@@ -119,6 +119,11 @@ class Detector:
         confirm: consecutive checks that must propose the same number of
             directions before they latch (the estimate converges abruptly: the
             first check past the threshold can still be a few degrees off).
+        grow_confirm: the same for adding directions to a latched redundancy.
+            Longer: a weak but real direction of a nonlinear plant can dip for a
+            check or two while a lower task sweeps the configuration (seen on the
+            paper's arm at 10 ms, σ₃ ≈ 80 px/rad dipping to 7); a true extra null
+            direction stays null.
     """
 
     name = "detector"
@@ -134,6 +139,7 @@ class Detector:
         release_count: int = 3,
         track: bool = True,
         confirm: int = 2,
+        grow_confirm: int = 6,
     ) -> None:
         self.refresh = _positive("refresh", refresh, integer=True)
         self.min_steps = _positive("min_steps", min_steps, integer=True)
@@ -143,6 +149,7 @@ class Detector:
         self.release_count = _positive("release_count", release_count, integer=True)
         self.track = bool(track)
         self.confirm = _positive("confirm", confirm, integer=True)
+        self.grow_confirm = _positive("grow_confirm", grow_confirm, integer=True)
         self.bind(0)
 
     # state -----------------------------------------------------------------
@@ -203,6 +210,11 @@ class Detector:
             u = self._unknown.shape[1]
             r = n - k - u  # directions the task uses
             top = sig[r - 1] if r >= 1 else 0.0
+            if self.track:  # first follow the configuration, then judge the latch
+                T = Vt[r:].T  # trailing subspace (n, k + u)
+                self._N = _closest(T, self._N)
+                if u:
+                    self._unknown = _closest(T, self._unknown)
             along = float(np.linalg.norm(J @ self._N, 2))
             # The reference σ is the larger of now and at the latch, so that kept
             # directions still converging towards zero (a redundancy about to grow)
@@ -215,11 +227,6 @@ class Detector:
                     return self.release(step)
             else:
                 self._hits = 0
-            if self.track:
-                T = Vt[r:].T  # trailing subspace (n, k + u)
-                self._N = _closest(T, self._N)
-                if u:
-                    self._unknown = _closest(T, self._unknown)
         if step < self.min_steps:
             return None
         # detection, or growth of a latched redundancy (never shrinking but by release)
@@ -239,7 +246,7 @@ class Detector:
         kc = N.shape[1]
         self._pending = self._pending + 1 if kc == self._pending_k else 1
         self._pending_k = kc
-        if self._pending < self.confirm:
+        if self._pending < (self.grow_confirm if k else self.confirm):
             return None
         self._pending = 0
         self._N, self._unknown = N, unknown
@@ -315,7 +322,7 @@ class GapDetector(Detector):
 
     name = "gap"
 
-    def __init__(self, gap: float = 0.05, trigger_ratio: float | None = None, **kwargs: Any):
+    def __init__(self, gap: float = 0.02, trigger_ratio: float | None = None, **kwargs: Any):
         super().__init__(**kwargs)
         self.gap = _positive("gap", gap)
         self._small_ratio = self.gap

@@ -1,0 +1,151 @@
+"""One estimator step (UD update + J update, and with the gap detector), 8-row J.
+
+    python -m benchmarks.bench_estimator            # from the repo root
+    python -m benchmarks.bench_estimator --quick    # skip the 10⁶-update run
+
+Rows per n (4, 7, 14, 28, 56): the plain-P update (eq. 5, the baseline of the
+group), the UD update in the form the estimator picks for that n, the other UD
+form, and UD with the gap detector (its SVD every 5 steps, amortised). Then the
+detection times and null-space angles of both detectors on the paper's plant,
+and the 10⁶-update wind-up run. Targets: UD + J update ≤ 15 µs at n = 7 and
+≤ 60 µs at n = 56.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from benchmarks.harness import Bench
+from sparedof.estimation import JacobianEstimator
+from sparedof.estimation.estimator import PYTHON_MAX_N
+from sparedof.estimation.windup import long_run, rank_deficient_plant
+
+J_PAPER = np.array(
+    [
+        [2300, 0, 0, 0],
+        [100, 0, 1300, 1300],
+        [2400, 300, 200, 0],
+        [0, 0, 1300, 1300],
+        [2400, -300, -200, 0],
+        [100, 0, 1300, 1300],
+        [2300, 0, 0, 0],
+        [0, 0, 1300, 1300],
+    ],
+    dtype=float,
+)
+
+
+def _stepper(est: JacobianEstimator, J: np.ndarray, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    H = rng.normal(size=(4096, J.shape[1])) * 1e-3
+    X = H @ J.T + 0.01 * rng.normal(size=(4096, J.shape[0]))
+    state = {"i": 0}
+
+    def step() -> None:
+        i = state["i"] = (state["i"] + 1) & 4095
+        est.update(H[i], X[i])
+
+    return step
+
+
+def step_rows(bench: Bench) -> None:
+    for n in (4, 7, 14, 28, 56):
+        J = rank_deficient_plant(8, n, min(8, n), seed=n)
+        J0 = 100.0 * np.eye(8, n)
+        group = f"n = {n}, m = 8"
+        auto = "list" if n <= PYTHON_MAX_N else "numpy"
+        other = "numpy" if auto == "list" else "list"
+        cases = [
+            ("plain P (eq. 5)", dict(covariance="plain"), True),
+            (f"UD, {auto} form (default)", dict(python_max_n=PYTHON_MAX_N), False),
+            (f"UD, {other} form", dict(python_max_n=0 if other == "numpy" else 1000), False),
+            ("UD + gap detector", dict(detector="gap"), False),
+        ]
+        for label, kw, base in cases:
+            est = JacobianEstimator(J0, rho=0.8, **kw)
+            bench.time(label, _stepper(est, J), group=group, baseline=base, repeat=15)
+
+
+def _closed_loop(est: JacobianEstimator, dt: float, duration: float) -> float:
+    n = 4
+    rng = np.random.default_rng(0)
+    w = rng.uniform(0.5, 1.5, size=n) * 2 * np.pi / 5.0
+    ph = rng.uniform(0, 2 * np.pi, size=n)
+    theta = np.zeros(n)
+    x = J_PAPER @ theta
+    errs = []
+    for k in range(round(duration / dt)):
+        t = k * dt
+        e = J_PAPER @ (0.1 * np.sin(w * t + ph)) - x
+        Jh = est.J
+        v = np.linalg.solve(Jh.T @ Jh + 400.0 * np.eye(n), Jh.T @ (10.0 * e))
+        dtheta = v * dt
+        x_new = x + J_PAPER @ dtheta
+        est.update(dtheta, x_new - x)
+        theta, x = theta + dtheta, x_new
+        errs.append(np.linalg.norm(e) / np.sqrt(8))
+    return float(np.sqrt(np.mean(np.square(errs[len(errs) // 2 :]))))
+
+
+def detection_notes() -> str:
+    _, _, Vt = np.linalg.svd(J_PAPER)
+    n_true = Vt[-1]
+    lines = [
+        "**Detection on the paper's plant** (Δx = J Δθ, J of §3.1, Ĵ(0) = 100·[I; I], "
+        "P(0) = I, ρ = 0.8; DLS controller, damping 20, gain 10 s⁻¹, on the estimate; "
+        "target moving in the range of J; 8 s). Angle: from the true null vector to the "
+        "detected span.",
+        "",
+        "| sampling | detector | event | time | k | angle to null |",
+        "|---|---|---|---:|---:|---:|",
+    ]
+    for dt in (0.01, 0.033):
+        for det in ("gap", "pivot"):
+            est = JacobianEstimator(100.0 * np.vstack([np.eye(4)] * 2), rho=0.8, detector=det)
+            _closed_loop(est, dt, 8.0)
+            if not est.detections:
+                lines.append(f"| {dt * 1e3:.0f} ms | {det} | none | | | |")
+            for ev in est.detections:
+                k = ev.directions.shape[1]
+                cos = min(1.0, float(np.linalg.norm(ev.directions.T @ n_true)))
+                ang = f"{np.degrees(np.arccos(cos)):.3f}°" if k else ""
+                when = f"{ev.step * dt:.2f} s"
+                lines.append(f"| {dt * 1e3:.0f} ms | {det} | {ev.kind} | {when} | {k} | {ang} |")
+    return "\n".join(lines)
+
+
+def windup_row(bench: Bench) -> str:
+    J = rank_deficient_plant(8, 5, 4, seed=3)
+    est = JacobianEstimator(100.0 * np.eye(8, 5), rho=0.8, detector="gap")
+    t0 = time.perf_counter()
+    rep = long_run(est, J, 1_000_000, seed=1)
+    wall = time.perf_counter() - t0
+    note = (
+        f"finite: {rep.all_finite}; accepted {rep.accepted}; max d {rep.d_max:.3g}; "
+        f"min d {rep.min_d:.3g}; max |U| {rep.u_max:.3g}; rich-phase error ≤ "
+        f"{max(rep.rich_errors):.2e}; subspace error ≤ {max(rep.subspace_errors):.2e}; "
+        f"rest accepted {rep.rest_accepted}; rank {est.rank}"
+    )
+    bench.add("10⁶ mixed updates (n = 5, gap), wall", wall, group="wind-up", note=note)
+    return note
+
+
+def main(argv: list[str]) -> None:
+    notes = detection_notes()
+    print(notes)
+    bench = Bench(
+        "estimator",
+        "Jacobian estimator: one step, 8-row J (UD vs plain P), detection, wind-up",
+        notes=notes,
+    )
+    step_rows(bench)
+    if "--quick" not in argv:
+        print(windup_row(bench))
+    bench.write()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
