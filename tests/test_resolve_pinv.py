@@ -193,3 +193,50 @@ def test_bad_input():
     with pytest.raises(ConfigurationError, match="weights"):
         Level([Posture(3, {0: 0.0})], weights=[1.0, 2.0])
     assert sd.Stack is Stack
+
+
+def test_avoidance_level_gives_the_limits_room(panda):
+    limits = JointLimits(panda)
+    q = 0.5 * (panda.q_min + panda.q_max)
+    q[3] = panda.q_max[3] - 0.01  # deep in the avoidance band
+    hand = frame_task(panda, "panda_hand", panda.frame_position(q, "panda_hand"))
+    full_posture = Posture(panda, q + 0.3, gain=1.0)  # takes every joint left
+    state = State(0.0, q)
+    low = Stack([hand, full_posture], limits=limits)
+    low.solve(state, 0.01)
+    assert low.report[-1].name == "limits" and low.report[-1].rank == 0  # no room left
+    mid = Stack([hand, full_posture], limits=limits, avoidance_level=1)
+    v = mid.solve(state, 0.01)
+    assert [r.name for r in mid.report] == ["hand", "limits", "posture"]
+    assert mid.report[1].rank >= 1
+    assert v[3] < 0  # pulled back from q_max although the posture pushes it up
+    with pytest.raises(ConfigurationError, match="avoidance_level"):
+        Stack([hand], limits=limits, avoidance_level=3)
+
+
+def test_non_finite_task_error_is_reported():
+    from sparedof.errors import NonFiniteError
+
+    with pytest.raises(NonFiniteError):
+        LinearTask(np.eye(2), [np.nan, 0.0])
+    stack = Stack([LinearTask(np.eye(2), lambda s: np.array([np.nan, 0.0]), name="bad")])
+    with pytest.raises(NonFiniteError, match="bad"):
+        stack.solve(State(0.0, np.zeros(2)), 0.01)
+    nanJ = Stack([LinearTask(lambda s: np.array([[np.nan, 1.0]]), [1.0], name="badJ")])
+    with pytest.raises(NonFiniteError):
+        nanJ.solve(State(0.0, np.zeros(2)), 0.01)
+
+
+def test_a_repeated_state_is_observed_once(rng):
+    calls = []
+
+    class Counting(LinearTask):
+        def observe(self, state):
+            calls.append(state.t)
+
+    stack = Stack([Counting(np.eye(3), [1.0, 0.0, 0.0])])
+    s = State(0.5, np.zeros(3))
+    stack.solve(s, 0.01)
+    stack.solve(State(0.5, np.zeros(3)), 0.01)
+    stack.solve(State(0.6, np.zeros(3)), 0.01)
+    assert calls == [0.5, 0.6]

@@ -7,6 +7,7 @@ never leak into a higher level's task, whatever the tolerances.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -28,13 +29,11 @@ def svd_full(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     Raises:
         NonFiniteError: A holds NaN or inf (a task gave a non-finite error or Jacobian).
     """
+    if not math.isfinite(A.sum()):  # one reduction catches NaN and ±inf
+        raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
     if _svd_f is not None and A.size:
         U, s, Vt = _svd_f(A, signature="d->ddd")
-        if s.size and not s[0] < np.inf:  # NaN and inf both fail this
-            raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
         return U, s, Vt
-    if not np.all(np.isfinite(A)):
-        raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
     return np.linalg.svd(A, full_matrices=True)
 
 

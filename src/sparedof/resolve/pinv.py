@@ -23,8 +23,10 @@ def damped_solve(
     return out
 
 
-def saturate(v: np.ndarray, v_max: np.ndarray) -> float:
-    """Scale ``v`` in place so that |v_i| ≤ v_max_i for all i; return the factor (≤ 1).
+def saturate(v: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, float]:
+    """(s·v, s) with the largest s ≤ 1 such that |s·v_i| ≤ v_max_i for all i.
+
+    ``v`` itself is returned when no scaling is needed (s = 1), a new array otherwise.
 
     Scaling the whole command keeps its direction, hence the priorities between
     the tasks; only its speed is reduced.
@@ -34,6 +36,4 @@ def saturate(v: np.ndarray, v_max: np.ndarray) -> float:
         a = abs(vi)
         if a * scale > mi:
             scale = mi / a
-    if scale < 1.0:
-        v *= scale
-    return scale
+    return (v * scale if scale < 1.0 else v), scale

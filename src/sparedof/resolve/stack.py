@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -132,8 +131,7 @@ def _check_task(t: Task, J: np.ndarray, e: np.ndarray, n: int) -> None:
         raise ShapeError(f"task {t.name!r}: error", f"({J.shape[0]},)", e.shape)
 
 
-@dataclass(frozen=True)
-class LevelReport:
+class LevelReport(NamedTuple):
     """What one level did in the last solve.
 
     Attributes:
@@ -298,7 +296,7 @@ class Stack:
         """(A = J Z, b = r − J v, U, s, Vt, rank, nulls) of one level."""
         J, r, nulls = level.assemble(state)
         A = J if Z is None else J @ Z
-        b = r - J @ v
+        b = r if Z is None else r - J @ v  # Z is None only at the top, where v = 0
         if A.shape[1] == 1:
             # one free direction left: the SVD of a column is its norm (no LAPACK call)
             norm = math.sqrt(float(A[:, 0] @ A[:, 0]))
@@ -345,7 +343,7 @@ class Stack:
                 continue
             _, b, U, s, Vt, rank, nulls = self._level_step(level, state, Z, v)
             w = damped_solve(U, s, Vt, rank, b, level.damping)
-            v = v + (w if Z is None else Z @ w)
+            v = w if Z is None else v + Z @ w
             Z = self._free_space(Z, Vt, rank, nulls)
             report.append(LevelReport(level.name, rank, s, Z, v, nulls is not None))
         self.saturation = 1.0
@@ -353,7 +351,7 @@ class Stack:
             vmax = self.limits[0].v_max
             if len(self.limits) > 1:
                 vmax = np.minimum.reduce([lim.v_max for lim in self.limits])
-            self.saturation = saturate(v, vmax)
+            v, self.saturation = saturate(v, vmax)
         self.report = report
         return v
 
