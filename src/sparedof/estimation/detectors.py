@@ -3,43 +3,56 @@
 Two detectors share one latch (hysteresis) and release logic (:class:`Detector`):
 
 - :class:`GapDetector` (``"gap"``, the default in sparedof): the singular-value gap
-  of the estimate Ĵ. Rank r is latched when σ_{r+1}/σ_r < ``gap`` (σ sorted
-  descending, r at the smallest such ratio); the candidates are the trailing right
-  singular vectors. ERRATA.md: Ĵ learns J n ≈ 0 while the prior still drives every
-  direction, and forgetting never erases it.
+  of the estimate Ĵ. Candidates are the trailing right singular vectors below each
+  boundary r with σ_{r+1}/σ_r < ``gap`` (σ descending), most directions first; the
+  first whose excited part is small against all that is kept wins. ERRATA.md: Ĵ
+  learns J n ≈ 0 while the prior still drives every direction, and forgetting
+  never erases it.
 - :class:`PivotDetector` (``"pivot"``, the paper's, corrected): the *information*
   pivots 1/d_j of P = U D Uᵀ collapse (the paper's "small d_j" is backwards). The
   pivots are split at their largest consecutive ratio; if it exceeds ``ratio`` the
   wound-up pivots are flagged and their columns u_j of U, orthonormalised, are the
-  candidates.
+  candidates. In closed loop several pivots wind up together and the u_j are far
+  from the null space (benchmarks/RESULTS.md): use it as the paper's reference.
 
-Unknown is not redundant. Both detectors gate their candidates on excitation:
-the estimator accumulates E = Σ Δθ Δθᵀ / |Δθ|² over accepted updates (no
-forgetting; each update adds one unit of trace, so nᵀ E n counts "step-equivalents"
-of excitation along a unit direction n). Within the candidate subspace T, the
-eigen-directions of Tᵀ E T with at least ``min_excitation`` are *redundant*
-(excited, and the estimate learned they do nothing); the rest are *unknown*
-(never excited: Ĵ there is still the prior). Unknown directions are reported
-(:attr:`Detector.unknown_directions`) but never spared: the task keeps them, so a
-lower task cannot move them, and the primary task does not use them either
-(its Ĵ is zero or the prior there). A scenario that wants them can probe them
-(excite them on purpose) until they become known.
+Unknown is not redundant. Both detectors gate their candidates on excitation: the
+estimator accumulates E = Σ Δθ Δθᵀ / |Δθ|² over accepted updates (no forgetting;
+each update adds one unit of trace, so vᵀ E v counts "step-equivalents" of
+excitation along a unit direction v). Directions of the candidate subspace within
+~6° of orthogonal to the unexcited eigenspace of E (eigenvalues < ``min_excitation``)
+are *redundant*: excited, and the estimate learned they do nothing. The rest are
+*unknown*: never excited, Ĵ there is still the prior. The gap detector also asks
+that Ĵ N be small against every kept direction, unknown ones included (a
+never-excited prior direction keeps its prior gain, 100·√2 px/rad for the paper's
+Ĵ(0), and a not-yet-converged direction below it is no redundancy). Unknown
+directions are reported (``unknown_directions``) but never spared: the task keeps
+them, so a lower task cannot move them, and the primary does not use them either
+(its Ĵ there is the prior, zero for an m < n prior's extra joints). A scenario that
+wants them probes them (moves them on purpose) until they are known.
 
 Latch and release (hysteresis). Checks run every ``refresh`` accepted updates
-(one SVD of an (m, n) matrix each time; none in between). Once latched:
+(one SVD of the (m, n) estimate; nothing in between). A detection needs
+``confirm`` consecutive agreeing checks. Once latched:
 
-- the estimator keeps Ĵ truncated, Ĵ (I − N Nᵀ), so it never refills to full rank;
-- at each check the directions are re-estimated from the SVD of the estimate
-  learned since the last truncation (``track=True``): within the trailing
-  subspace of the SVD, the k directions closest to the latched ones. So N follows a
+- the estimator exposes Ĵ (I − N Nᵀ), so the task's J never refills to full
+  rank. The RLS estimate itself is left untruncated: truncating it behind P's
+  back injects an error along N that P then spreads into weakly excited
+  directions (measured: ‖Ĵ − J‖ grew from 0.005 to 10³ px/rad once a lower task
+  moved along N);
+- at each check, N is re-estimated (``track=True``): within the trailing subspace
+  of the SVD of Ĵ, the k directions closest to the latched ones. So N follows a
   configuration-dependent null space;
-- release rule: if at ``release_count`` consecutive checks the estimate learned
-  along N since the last truncation has σ_{r+1}/σ_r > ``release_ratio`` (motion
-  along N produced sensor change that the truncated Ĵ cannot explain), the latch
-  drops (event ``"release"``) and detection can start again after ``min_steps``.
-  ``release_ratio`` sits well above ``gap``; together with the count this is the
-  hysteresis. ``JacobianEstimator.release()`` drops it explicitly (e.g. after a
-  joint fault).
+- growth: more directions are added after ``grow_confirm`` agreeing checks
+  (null directions of a plant converge one by one);
+- release rule: if at ``release_count`` consecutive checks ‖Ĵ N‖ exceeds
+  ``release_ratio`` times the smallest kept singular value (the larger of now
+  and at the latch) and ``release_growth`` times its value at the latch, the
+  latch drops (event ``"release"``): motion along N produced sensor change that
+  the truncated Ĵ cannot explain, so the task's rank grew. Detection may start
+  again ``min_steps`` later. ``release_ratio`` (0.2) sits ten times above ``gap``
+  (0.02); with the count this is the hysteresis. ``JacobianEstimator.release()``
+  drops it explicitly (e.g. after a joint fault). Without motion along N nothing
+  can be learned there, so nothing is released.
 """
 
 from __future__ import annotations
