@@ -47,7 +47,7 @@ def chromium() -> str:
     )
 
 
-def screenshot(page: Path, out: Path, profile: Path) -> np.ndarray:
+def screenshot(page: Path, out: Path, profile: Path, fragment: str = "") -> np.ndarray:
     """Render ``page`` in headless Chromium with a new empty profile; the RGB pixels."""
     from PIL import Image
 
@@ -60,7 +60,7 @@ def screenshot(page: Path, out: Path, profile: Path) -> np.ndarray:
         f"--window-size={WIDTH},{HEIGHT}",
         "--virtual-time-budget=4000",
         "--enable-logging=stderr",
-        page.as_uri(),
+        page.as_uri() + fragment,
     ]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0 and out.exists(), result.stderr[-2000:]
@@ -120,3 +120,27 @@ def test_standalone_page_draws_the_robot(tmp_path: Path) -> None:
     assert inside.mean() > 0.9, inside.mean()
     # and nowhere else: the top band of the sky is background
     assert not orange[:100].any()
+
+
+def cyan(img: np.ndarray) -> np.ndarray:
+    """Pixels of the first ghost's tint (0x00B8D4 over the scene): green and blue over red."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    return (g > r + 30) & (b > r + 30) & (np.abs(g - b) < 40)
+
+
+@pytest.mark.browser
+def test_ghosts_appear_after_the_detection(tmp_path: Path) -> None:
+    from sparedof import viz
+
+    log = paper_like_log(duration=2.0, detect_at=1.0)
+    page = viz.write_html(log, tmp_path / "playback.html", image_plane=False)
+    before = screenshot(page, tmp_path / "before.png", tmp_path / "p1", "#t=0.5")
+    after = screenshot(page, tmp_path / "after.png", tmp_path / "p2", "#t=1.8")
+    if os.environ.get("SPAREDOF_SHOTS"):
+        for name in ("before.png", "after.png"):
+            shutil.copy(tmp_path / name, Path(os.environ["SPAREDOF_SHOTS"]) / f"ghost_{name}")
+    print(f"ghost-cyan pixels: {cyan(before).sum()} at 0.5 s, {cyan(after).sum()} at 1.8 s")
+    assert cyan(after).sum() > 300
+    assert cyan(after).sum() > 5 * max(cyan(before).sum(), 1)
+    # seeking moved the robot: the two moments differ
+    assert np.abs(after - before).sum(axis=2).astype(bool).mean() > 0.005

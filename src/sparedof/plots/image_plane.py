@@ -3,7 +3,7 @@
 One panel per camera, in pixels (u right, v down, the image rectangle drawn):
 each feature point's trail (solid), its target's trail (dashed, same colour),
 the start (hollow circle) and end (filled circle) of each, and a cross on the
-feature trail where a redundancy detection happened.
+feature trail where the task first detected a redundancy.
 """
 
 from __future__ import annotations
@@ -88,7 +88,8 @@ def image_plane_figure(
             f"task {name!r}: x {x.shape} and x_d {xd.shape} must be (K, 2 × {c} cameras × P)"
         )
     p = m // (2 * c)
-    det_steps = [d.step for d in log.detections if d.task == name and d.kind == "detect"]
+    # the first detection only: later re-detections (after a release) would clutter
+    det_steps = [d.step for d in log.detections if d.task == name and d.kind == "detect"][:1]
 
     fig = Figure(figsize=size or (5.2 * c, 4.4), dpi=110, layout="constrained")
     FigureCanvasAgg(fig)
@@ -118,7 +119,7 @@ def image_plane_figure(
         ax.set_ylabel("v (px)")
     axes[0].legend(loc="upper left", fontsize=7, ncol=2)
     span = f"{float(log.t[0]):.1f} to {float(log.t[-1]):.1f} s" if len(log) else "empty run"
-    fig.suptitle(f"What the robot sees ({name}, {span}); x: redundancy detected", fontsize=10)
+    fig.suptitle(f"What the robot sees ({name}, {span}); x: redundancy first detected", fontsize=10)
     return fig
 
 

@@ -38,6 +38,20 @@ PLAYBACK_JSON_ID = "sparedof-playback"
 """``id`` of the page's ``<script type="application/json">`` holding the frames' t and q."""
 
 
+SEEK_SCRIPT = """
+// page.html#t=12.5 opens the run paused at 12.5 s of run time (a link to a moment)
+(function () {
+  const m = /(?:^#|&)t=([0-9.]+)/.exec(window.location.hash);
+  if (!m) return;
+  const info = JSON.parse(document.getElementById("sparedof-playback").textContent);
+  const a = viewer.animator;
+  a.play();
+  a.seek(parseFloat(m[1]) / info.speed);
+  a.pause();
+})();
+"""
+
+
 # ------------------------------------------------------------------ animation
 @dataclass
 class Track:
@@ -378,20 +392,87 @@ def _fixed(camera: Any) -> bool:
 
 
 # ---------------------------------------------------------------- outputs
-def page(playback: Playback, title: str = "sparedof playback", autoplay: bool = True) -> str:
+def _swatch(color: int, round_: bool = True) -> str:
+    radius = "50%" if round_ else "2px"
+    return (
+        f'<span style="display:inline-block;width:10px;height:10px;border-radius:{radius};'
+        f'background:#{color:06x};margin:0 4px 0 8px"></span>'
+    )
+
+
+def legend_html(image_png: bytes | None = None) -> str:
+    """The page's overlay: a legend of the scene and, if given, the image-plane picture."""
+    import base64
+
+    ghosts = "".join(
+        _swatch(c, False) + f"{i + 1}{'st' if i == 0 else 'nd' if i == 1 else 'rd'}"
+        for i, c in enumerate(scene.GHOST_COLORS)
+    )
+    box = (
+        "position:fixed;left:8px;bottom:8px;max-width:46vw;padding:6px 10px;"
+        "background:rgba(255,255,255,0.85);font:12px sans-serif;color:#222;"
+        "border-radius:4px;pointer-events:none"
+    )
+    html = (
+        f'<div id="sparedof-legend" style="{box}">'
+        f"{_swatch(scene.FEATURE_COLORS[0])}{_swatch(scene.FEATURE_COLORS[1])}features"
+        f"{_swatch(scene.TARGET_COLORS[0])}{_swatch(scene.TARGET_COLORS[1])}targets"
+        f"{_swatch(scene.PATH_COLOR, False)}target path<br>"
+        f"ghosts: the robot at q ± {scene.GHOST_ANGLE} rad along each detected redundant "
+        f"direction (the motion the task does not see):{ghosts}<br>"
+        "play, pause, time: Open Controls, Animations; page.html#t=12.5 opens at 12.5 s"
+        "</div>\n"
+    )
+    if image_png:
+        src = "data:image/png;base64," + base64.b64encode(image_png).decode("ascii")
+        html += (
+            '<img id="sparedof-image-plane" alt="what the robot sees" '
+            'style="position:fixed;right:8px;bottom:8px;width:min(42vw,520px);'
+            f'background:white;border-radius:4px;opacity:0.92" src="{src}">\n'
+        )
+    return html
+
+
+def image_plane_bytes(log: Any) -> bytes | None:
+    """The image-plane picture of a run as PNG bytes, or None if the log cannot give one."""
+    import io
+
+    from sparedof.errors import NameNotFound
+    from sparedof.plots.image_plane import image_plane_figure
+
+    try:
+        fig = image_plane_figure(log, size=(7.0, 2.9))
+    except (NameNotFound, LogFormatError):
+        return None
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80)
+    return buf.getvalue()
+
+
+def page(
+    playback: Playback,
+    title: str = "sparedof playback",
+    autoplay: bool = True,
+    image_png: bytes | None = None,
+) -> str:
     """The standalone HTML of a built playback.
 
     Args:
         playback: built with ``vis=None`` (the scene recorded in memory).
         title: the page title.
         autoplay: start playing when the page opens (else it shows the first frame).
+        image_png: a picture to show in a corner (the image planes, :func:`image_plane_bytes`).
     """
     window = playback.vis.window
     if not isinstance(window, scene.SceneRecorder):
         raise ConfigurationError("page() needs a playback built with vis=None (in memory)")
     playback.vis.set_animation(playback.animation, play=autoplay, repetitions=1)
     return scene.standalone_html(
-        window.commands(), title=title, data={PLAYBACK_JSON_ID: playback.summary()}
+        window.commands(),
+        title=title,
+        data={PLAYBACK_JSON_ID: playback.summary()},
+        script=SEEK_SCRIPT,
+        overlay=legend_html(image_png),
     )
 
 
@@ -402,6 +483,7 @@ def write_html(
     speed: float = 1.0,
     geometry: str = "auto",
     autoplay: bool = True,
+    image_plane: bool = True,
     **kwargs: Any,
 ) -> Path:
     """Write a Log's playback as one standalone page that plays offline.
@@ -417,6 +499,8 @@ def write_html(
         speed: playback speed factor.
         geometry: ``"visual"``, ``"collision"`` or ``"auto"`` (see :func:`build`).
         autoplay: start playing when the page opens.
+        image_plane: show what the cameras saw over the run (features, targets and their
+            trails, :mod:`sparedof.plots.image_plane`) in a corner, when the log has it.
         **kwargs: ``robot=``, ``cameras=`` (see :func:`build`).
 
     Returns:
@@ -424,7 +508,8 @@ def write_html(
     """
     pb = build(log, None, fps=fps, speed=speed, geometry=geometry, **kwargs)
     title = f"sparedof playback: {log.meta.get('scenario', Path(path).stem)}"
-    text = page(pb, title=title, autoplay=autoplay)
+    picture = image_plane_bytes(log) if image_plane else None
+    text = page(pb, title=title, autoplay=autoplay, image_png=picture)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
@@ -433,6 +518,7 @@ def write_html(
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)  # a page to share: readable like any file written with open()
         os.replace(tmp, out)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

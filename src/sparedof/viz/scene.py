@@ -161,6 +161,7 @@ def draw_robot(
     path: str = ROBOT_PATH,
     color: Sequence[float] | None = None,
     opacity: float = 1.0,
+    moving_only: bool = False,
 ) -> None:
     """Load the robot's geometry under ``path`` (meshes from their files, primitives built).
 
@@ -174,6 +175,8 @@ def draw_robot(
         path: scene path of the robot's group.
         color: RGB(A) in [0, 1] to force on every object (None: the URDF's colours).
         opacity: in (0, 1]; below 1 draws a translucent ghost.
+        moving_only: skip the objects fixed to the world (a ghost's base would only
+            tint the robot's).
     """
     import warnings
 
@@ -197,6 +200,8 @@ def draw_robot(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # "unsupported geometry" warnings become gaps
         for obj in gm.geometryObjects:
+            if moving_only and int(obj.parentJoint) == 0:
+                continue
             joint, T = offsets[obj.name]
             viz.viewerVisualGroupName = f"{path}/{joint}"
             viz.loadViewerGeometryObject(obj, pin.GeometryType.VISUAL)
@@ -257,7 +262,8 @@ def draw_ghosts(vis: Any, robot: RobotGeometry) -> list[str]:
         rgb = [((GHOST_COLORS[d] >> s) & 0xFF) / 255 for s in (16, 8, 0)]
         for sign in "+-":
             p = ghost_path(d, sign)
-            draw_robot(vis, robot, p, color=rgb, opacity=0.3 if sign == "+" else 0.18)
+            opacity = 0.3 if sign == "+" else 0.18
+            draw_robot(vis, robot, p, color=rgb, opacity=opacity, moving_only=True)
             vis[p].set_property("visible", False)
             paths.append(p)
     return paths
@@ -612,7 +618,11 @@ to a network address, so the page provably plays offline."""
 
 
 def standalone_html(
-    commands: Sequence[bytes], title: str = "sparedof", data: dict[str, Any] | None = None
+    commands: Sequence[bytes],
+    title: str = "sparedof",
+    data: dict[str, Any] | None = None,
+    script: str = "",
+    overlay: str = "",
 ) -> str:
     """A page that replays meshcat ``commands`` offline (meshcat's viewer JS inlined).
 
@@ -624,6 +634,8 @@ def standalone_html(
         title: the page title.
         data: JSON-serialisable blocks to embed, by element id, as
             ``<script type="application/json" id="...">``.
+        script: more JavaScript to run once the scene is loaded (``viewer`` is defined).
+        overlay: HTML drawn over the 3-D view (a legend, a picture), trusted.
     """
     import base64
     import html
@@ -636,12 +648,19 @@ def standalone_html(
     with open(js_path, encoding="utf-8") as fh:
         viewer_js = fh.read().replace("</script", "<\\/script")
     payload = ",\n".join('"' + base64.b64encode(c).decode("ascii") + '"' for c in commands)
+    blocks = "".join(
+        f'<script type="application/json" id="{html.escape(key)}">'
+        + json.dumps(value, separators=(",", ":")).replace("</", "<\\/")
+        + "</script>\n"
+        for key, value in (data or {}).items()
+    )
     return (
         '<!DOCTYPE html>\n<html>\n<head><meta charset="utf-8">\n'
         f'<meta http-equiv="Content-Security-Policy" content="{OFFLINE_CSP}">\n'
         f"<title>{html.escape(title)}</title>\n"
         "<style>body{margin:0}#meshcat-pane{width:100vw;height:100vh;overflow:hidden}</style>"
         '\n</head>\n<body>\n<div id="meshcat-pane"></div>\n'
+        f"{overlay}{blocks}"
         f"<script>\n{viewer_js}\n</script>\n"
         '<script>\nvar viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));\n'
         f"var sparedofCommands = [\n{payload}\n];\n"
@@ -649,13 +668,7 @@ def standalone_html(
         "  const raw = atob(b64); const bytes = new Uint8Array(raw.length);\n"
         "  for (let i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);\n"
         "  viewer.handle_command_bytearray(bytes);\n}\n"
+        f"{script}\n"
         "document.title = document.title + ' (loaded)';\n"
-        "</script>\n"
-        + "".join(
-            f'<script type="application/json" id="{html.escape(key)}">'
-            + json.dumps(value, separators=(",", ":")).replace("</", "<\\/")
-            + "</script>\n"
-            for key, value in (data or {}).items()
-        )
-        + "</body>\n</html>\n"
+        "</script>\n</body>\n</html>\n"
     )
