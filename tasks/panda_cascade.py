@@ -1,0 +1,457 @@
+"""The Panda cascade: sub-controllers that find their redundancy and spare it down a stack.
+
+The paper's closing promise, on a 7-DoF Franka Panda: "At first, only the first
+subtask controller is working, then it finds out its redundancy. Then it will spare
+the redundancy with second subtask controller, and so on."
+
+The stack, top to bottom (joint limits throughout: hard QP bounds with
+``solver=qp``, avoidance and saturation with ``pinv``):
+
+0. ``probe`` (only while identifying): a multisine joint velocity that excites every
+   joint direction. Unknown is not redundant: with a 4×7 prior Ĵ(0), three joint
+   directions are never moved by level 1's own command, so its estimator cannot
+   tell them from redundant ones and its detector keeps them (reports them as
+   unknown). The probe makes them known. While it runs (``probe_time`` s), the
+   servos are switched off but keep learning from the motion.
+1. ``hand``: an adaptive visual servo on a point of the hand (4 features, two fixed
+   cameras), tracking a small circle. Rank 3: it should find 7 − 3 = 4 redundant
+   directions by itself.
+2. ``hand2``: a second adaptive visual servo on another hand point, 0.1 m away.
+   It acts only in the 4 directions level 1 spared; there its rank is 2 (with one
+   hand point held, the other can only swing about it), so it finds its own
+   redundancy within that space: 2 directions.
+3. ``posture``: a posture task (elbow up, wrist centred, near the start otherwise)
+   in the 2 directions that are left.
+
+The cascade of dimensions is 7 → 4 → 2 → 0. A recorder at the bottom of the stack
+(``cascade``, zero Jacobian: it commands nothing) logs, at every step, the free
+space each level leaves and the angle between each adaptive level's detected null
+space and the true one from Pinocchio *within the space the level was given*
+(ground truth is read for this report only; no controller sees it).
+
+    sparedof run tasks/panda_cascade.py --out out/cascade           # pinv and qp
+    sparedof run tasks/panda_cascade.py --param solver=qp --param probe=false
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sparedof.scenario import Run, Scenario
+from sparedof.tasks.base import State, Task
+
+DESCRIPTION = (
+    "Franka Panda, 3-level cascade of sub-controllers: adaptive hand servo (finds 4 "
+    "redundant directions), second adaptive hand servo in what it spares (finds 2), "
+    "posture in the rest; joint limits throughout."
+)
+
+PARAMETERS: dict[str, Any] = {
+    "solver": "both",  # "pinv", "qp" or "both" (one run each)
+    "qp_solver": "osqp",
+    "dt": 0.02,  # s, control and camera period
+    "duration": 20.0,  # s (4 turns of the circle after the probe)
+    "probe": True,  # identification phase: excite every joint direction first
+    "probe_time": 1.0,  # s, length of that phase (the servos are off, but learn)
+    "probe_amplitude": 0.3,  # rad/s per joint
+    "probe_frequency": 3.0,  # Hz, lowest frequency of the multisine
+    "prior": 1000.0,  # px/rad, Ĵ(0) = prior · [I₄ 0]
+    "rho": 0.8,  # forgetting factor
+    "P0": 1e4,  # rad⁻², P(0) = P0 · I
+    "d_max": 1e7,  # rad⁻², clamp of the UD pivots
+    "gap": 0.05,  # gap detector threshold σ_{r+1}/σ_r
+    "release_ratio": 1.0,  # detector release threshold (see estimation.detectors)
+    "intersect_deg": 10.0,  # deg, tolerance of span(Z1) ∩ span(N2) (see _cascade_stack)
+    "gain": 10.0,  # 1/s, level 1
+    "gain2": 10.0,  # 1/s, level 2
+    "damping": 20.0,  # px/rad
+    "posture_gain": 2.0,  # 1/s
+    "diameter": 0.1,  # m, target circle
+    "period": 5.0,  # s per turn
+    "noise_px": 0.0,  # px, camera noise (std)
+    "seed": 0,
+}
+
+CHOICES = {"solver": ("pinv", "qp", "both")}
+
+HAND, HAND2, POSTURE, MONITOR = "hand", "hand2", "posture", "cascade"
+FRAME = "panda_hand_tcp"
+#: the two hand points, in the TCP frame, m (0.1 m apart along the hand's y)
+OFFSETS = ((0.0, 0.05, 0.0), (0.0, -0.05, 0.0))
+#: start: the Panda's usual "ready" pose, rad
+Q0 = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+#: posture: elbow up (joint 3 rolled to +0.3 rad puts the elbow above the shoulder-wrist
+#: line), wrist centred (joint 7 at the middle of its range), the rest as at the start
+POSTURE_GOAL = (0.0, -0.785, 0.3, -2.356, 0.0, 1.571, 0.0)
+
+
+class HeldPath:
+    """A path that holds its start for ``hold`` s, then runs: ``path(max(0, t − hold))``."""
+
+    def __init__(self, path: Any, hold: float) -> None:
+        self.path = path
+        self.hold = float(hold)
+
+    def __call__(self, t: float) -> np.ndarray:
+        return np.asarray(self.path(max(0.0, t - self.hold)), dtype=float)
+
+
+def _trailing(A: np.ndarray, k: int) -> np.ndarray:
+    """The k right singular vectors of A with the smallest singular values (n, k)."""
+    if k == 0:
+        return np.zeros((A.shape[1], 0))
+    _, _, Vt = np.linalg.svd(A, full_matrices=True)
+    return Vt[A.shape[1] - k :].T
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """Largest angle from span(a) to span(b), deg: 0 iff span(a) ⊆ span(b) (NaN if a is empty).
+
+    With dim a = dim b this is the largest principal angle between the two; with
+    dim a < dim b it says how far the detected directions are from lying in the truth.
+    """
+    if a.shape[1] == 0 or b.shape[1] < a.shape[1]:
+        return float("nan")
+    qa, _ = np.linalg.qr(a)
+    qb, _ = np.linalg.qr(b)
+    s = np.linalg.svd(qa.T @ qb, compute_uv=False)
+    return float(np.degrees(np.arccos(np.clip(s.min(), -1.0, 1.0))))
+
+
+class CascadeRecorder(Task):
+    """Records the cascade at every step; commands nothing (zero Jacobian, zero error).
+
+    It sits at the bottom of the stack and reads, after each solve, the stack's
+    report (free space Z_k of each level) and, for the report only, the true feature
+    Jacobians of the adaptive levels from Pinocchio.
+
+    Metrics (one entry per level in ``levels``):
+
+    - ``dims``: dim Z_k, the free space left after the level (joint directions);
+    - ``given``: dim Z_{k−1}, the space the level was given;
+    - ``count``: directions the level spared (= ``dims`` for an adaptive level);
+    - ``true_count``: dim Z_{k−1} − rank(J_true Z_{k−1}) with the true free space of
+      the levels above (what it should spare);
+    - ``angle``: from the detected free space Z_k to the true null space of the
+      level within the space it was given, Z_{k−1}·null(J_true Z_{k−1}) (the largest
+      principal angle; with fewer directions detected than true, how far they are
+      from lying in it), deg; NaN when nothing is spared.
+    """
+
+    def __init__(self, n: int, levels: list[tuple[str, Any]], name: str = MONITOR) -> None:
+        super().__init__(name, gain=0.0, damping=0.0)
+        self.n = n
+        self.levels = levels  # (task name, true features or None for a model task)
+        self.stack: Any = None
+        self._J = np.zeros((1, n))
+        self._e = np.zeros(1)
+        self._q = np.zeros(n)
+        L = len(levels)
+        self._out = {k: np.full(L, np.nan) for k in ("dims", "given", "count", "true_count")}
+        self._out["angle"] = np.full(L, np.nan)
+
+    def observe(self, state: State) -> None:
+        self._q = np.array(state.q, dtype=float)
+
+    def error(self, state: State) -> np.ndarray:
+        return self._e
+
+    def jacobian(self, state: State) -> np.ndarray:
+        return self._J
+
+    def metrics(self) -> dict[str, Any]:
+        report = {r.name: r for r in getattr(self.stack, "report", [])}
+        given = np.eye(self.n)
+        true_rows: list[np.ndarray] = []
+        for i, (name, feats) in enumerate(self.levels):
+            r = report.get(name)
+            Z = r.free_space if r is not None else given
+            self._out["given"][i] = given.shape[1]
+            self._out["dims"][i] = Z.shape[1]
+            self._out["count"][i] = Z.shape[1]
+            if feats is not None:
+                J = feats.jacobian(self._q)
+                true_rows.append(J)
+                stacked = np.vstack(true_rows)
+                self._out["true_count"][i] = self.n - np.linalg.matrix_rank(stacked)
+                k = Z.shape[1]
+                A = J @ given
+                sv = np.linalg.svd(A, compute_uv=False) if A.size else np.zeros(0)
+                rank = int(np.sum(sv > 1e-6 * sv[0])) if sv.size and sv[0] > 0 else 0
+                # the true null within the space given, at least as large as the detection
+                t = max(k, given.shape[1] - rank)
+                truth = given @ _trailing(A, t) if k and given.shape[1] else Z[:, :0]
+                self._out["angle"][i] = angle_deg(Z, truth)
+            else:
+                self._out["true_count"][i] = Z.shape[1]
+            given = Z
+        return {k: v.copy() for k, v in self._out.items()}
+
+
+def _cascade_stack(levels: list[Task], tol_deg: float, **kwargs: Any) -> Any:
+    """A Stack whose adaptive free spaces intersect within ``tol_deg`` (see below).
+
+    ``Stack`` intersects span(Z_{k−1}) with a level's detected null space N keeping
+    only directions within ~0.08° (cos θ > 1 − 1e-6): right for exact subspaces, but
+    two *estimated* subspaces, each a few degrees off, then share fewer directions
+    than the truth (level 2 here would spare 1, not 2). The cascade needs a tolerance
+    of the order of the estimation error; the result still lies exactly in Z_{k−1},
+    so strict priority holds whatever the tolerance.
+    """
+    import math
+
+    from sparedof.resolve import Stack
+    from sparedof.resolve.free_space import intersect
+
+    cos_tol = 1.0 - math.cos(math.radians(tol_deg))
+
+    class CascadeStack(Stack):
+        def _free_space(self, Z: Any, Vt: Any, rank: int, nulls: Any) -> Any:
+            if nulls is None:
+                return super()._free_space(Z, Vt, rank, nulls)
+            F = Z
+            for N in nulls:
+                F = intersect(F, N, cos_tol=cos_tol)
+            return F if F is not None else np.eye(Vt.shape[1])
+
+    return CascadeStack(levels, **kwargs)
+
+
+def _build_run(params: dict[str, Any], solver: str) -> Run:
+    from sparedof.estimation import JacobianEstimator
+    from sparedof.features import FramePoints, ImageFeatures, ImageTarget
+    from sparedof.placement import place_stereo
+    from sparedof.robot import Robot
+    from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
+    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
+    from sparedof.tasks.probe import Probe
+    from sparedof.trajectories import Circle
+
+    robot = Robot.load("panda")
+    n = robot.nv
+    q0 = np.array(Q0)
+    p1, p2 = (robot.frame_position(q0, FRAME, o) for o in OFFSETS)
+    # the circle starts at the first point and lies in the plane facing the cameras
+    radius = 0.5 * params["diameter"]
+    circle = Circle(
+        p1 - np.array([0.0, radius, 0.0]),
+        params["diameter"],
+        params["period"],
+        cycles=1000.0,
+        normal=(1.0, 0.0, 0.0),
+    )
+    hold = params["probe_time"] if params["probe"] else 0.0
+    path = HeldPath(circle, hold)
+    ring = circle.sample(64)
+    placement = place_stereo(
+        robot,
+        FRAME,
+        q0,
+        offset=OFFSETS[0],
+        extra_points=np.vstack([ring, ring + (p2 - p1)]),
+        spread=0.1,
+        baseline_deg=90.0,
+    )
+    cams = placement.cameras
+    feats = [ImageFeatures(cams, FramePoints(robot, FRAME, [o])) for o in OFFSETS]
+    prior = np.hstack([params["prior"] * np.eye(4), np.zeros((4, n - 4))])
+    min_steps = round(hold / params["dt"]) + 50
+
+    def estimator() -> Any:
+        return JacobianEstimator(
+            prior,
+            rho=params["rho"],
+            P0=params["P0"] * np.eye(n),
+            detector="gap",
+            d_max=params["d_max"],
+            gap=params["gap"],
+            release_ratio=params["release_ratio"],
+            min_steps=min_steps,
+        )
+
+    servos = []
+    for i, (name, gain, p, f) in enumerate(
+        ((HAND, params["gain"], p1, feats[0]), (HAND2, params["gain2"], p2, feats[1]))
+    ):
+        sensor = FeatureSensor(f, noise_px=params["noise_px"], seed=params["seed"] + i)
+        servos.append(
+            AdaptiveVisualServo(
+                sensor,
+                ImageTarget(cams, [p], path),
+                estimator(),
+                gain=gain,
+                damping=params["damping"],
+                name=name,
+            )
+        )
+    posture = Posture(robot, np.array(POSTURE_GOAL), gain=params["posture_gain"], name=POSTURE)
+    recorder = CascadeRecorder(n, [(HAND, feats[0]), (HAND2, feats[1]), (POSTURE, None)])
+    levels: list[Task] = [Switchable(t, on=not params["probe"]) for t in (*servos, posture)]
+    events = []
+    if params["probe"]:
+        probe = Probe(
+            servos[0].estimator,
+            amplitude=params["probe_amplitude"],
+            frequency=params["probe_frequency"],
+            directions="all",
+            duration=hold,
+            threshold=1e9,
+            seed=params["seed"],
+        )
+        levels.insert(0, probe)
+        events = [TaskSwitch(hold, name) for name in (HAND, HAND2, POSTURE)]
+    stack = _cascade_stack(
+        [*levels, recorder],
+        params["intersect_deg"],
+        limits=[JointLimits(robot)],
+        solver=solver,
+        qp_solver=params["qp_solver"],
+    )
+    recorder.stack = stack
+    sim = Simulation(
+        robot,
+        stack,
+        dt=params["dt"],
+        q0=q0,
+        events=events,
+        meta={
+            "name": solver,
+            "path": np.vstack([ring, ring[:1]]),
+            "cameras_placement": placement.describe(),
+            "probe_time_s": hold,
+        },
+    )
+    return Run(
+        name=solver,
+        simulation=sim,
+        duration=params["duration"],
+        description=f"Panda cascade, {solver}" + (", probe first" if hold else ", no probe"),
+        primary=HAND,
+        after_s=hold + 1.0,
+        label=f"cascade-{solver}",
+    )
+
+
+def build(params: dict[str, Any]) -> Scenario:
+    """One run per resolution asked for (``solver=both``: pinv and qp)."""
+    solvers = ("pinv", "qp") if params["solver"] == "both" else (params["solver"],)
+    return Scenario(runs=[_build_run(params, s) for s in solvers], name="panda_cascade")
+
+
+# --------------------------------------------------------------------------- report
+LEVELS = (HAND, HAND2, POSTURE)
+
+
+def cascade_report(log: Any) -> dict[str, Any]:
+    """Per level: when it found its redundancy, how many directions, the angle at the end.
+
+    Reads only the log (the recorder's metrics and the detection events).
+
+    Returns:
+        ``{"dims": [7, 4, 2, 0], "levels": [{name, given, count, true_count,
+        first_detection_s, detections_s, releases, angle_deg, rms_error}, ...],
+        "probe_time_s", "rms_primary_probe_px"}``.
+    """
+    rec = log.tasks[MONITOR]
+    n = log.q.shape[1]
+    levels = []
+    for i, name in enumerate(LEVELS):
+        events = log.detections_of(name)
+        det = [float(d.t) for d in events if d.kind == "detect"]
+        err = log.tasks.get(name, {}).get("error")
+        after = float(log.meta.get("probe_time_s", 0.0)) + 1.0
+        rms = None
+        if err is not None:
+            m = log.t >= after
+            e = np.asarray(err)[m]
+            rms = float(np.sqrt(np.mean(e**2))) if e.size else None
+        angle = float(rec["angle"][-1, i])
+        levels.append(
+            {
+                "name": name,
+                "given": int(rec["given"][-1, i]),
+                "count": int(rec["count"][-1, i]),
+                "true_count": int(rec["true_count"][-1, i]),
+                "first_detection_s": det[0] if det else None,
+                "detections_s": det,
+                "releases": sum(1 for d in events if d.kind == "release"),
+                "angle_deg": None if np.isnan(angle) else angle,
+                "rms_error": rms,
+            }
+        )
+    probe_t = float(log.meta.get("probe_time_s", 0.0))
+    e1 = np.asarray(log.tasks[HAND]["error"])
+    during = e1[log.t < probe_t] if probe_t else e1[:0]
+    return {
+        "dims": [n] + [lv["count"] for lv in levels],
+        "levels": levels,
+        "probe_time_s": probe_t,
+        "rms_primary_probe_px": float(np.sqrt(np.mean(during**2))) if during.size else None,
+        "max_primary_probe_px": float(np.abs(during).max()) if during.size else None,
+    }
+
+
+def format_cascade(name: str, rep: dict[str, Any]) -> str:
+    """The report as a few lines of text."""
+    dims = " → ".join(str(d) for d in rep["dims"])
+    lines = [f"{name}: cascade of free dimensions {dims}"]
+    for lv in rep["levels"]:
+        t = lv["first_detection_s"]
+        a = lv["angle_deg"]
+        rms = lv["rms_error"]
+        lines.append(
+            f"  {lv['name']:8s} given {lv['given']}, spares {lv['count']} (truth "
+            f"{lv['true_count']}), found at {'-' if t is None else f'{t:.2f} s'}, "
+            f"releases {lv['releases']}, angle {'-' if a is None else f'{a:.2f}°'}, "
+            f"RMS error {'-' if rms is None else f'{rms:.3g}'}"
+        )
+    if rep["rms_primary_probe_px"] is not None:
+        lines.append(
+            f"  probe: {rep['probe_time_s']:.2f} s, primary error during it RMS "
+            f"{rep['rms_primary_probe_px']:.1f} px, max {rep['max_primary_probe_px']:.1f} px"
+        )
+    return "\n".join(lines)
+
+
+def figures(logs: dict[str, Any], out: Path) -> list[Path]:
+    """``cascade.png``: free dimensions over time and null-space angles, per run; prints it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    fig, axes = plt.subplots(2, len(logs), figsize=(6 * len(logs), 6.5), squeeze=False)
+    for col, (name, log) in enumerate(logs.items()):
+        rep = cascade_report(log)
+        print(format_cascade(name, rep))
+        rec = log.tasks[MONITOR]
+        n = log.q.shape[1]
+        ax = axes[0, col]
+        ax.step(log.t, np.full(len(log), n), where="post", label="joints", color="k")
+        for i, lv in enumerate(LEVELS):
+            ax.step(log.t, rec["dims"][:, i], where="post", label=f"free after {lv}")
+        ax.set_title(f"{name}: cascade {' → '.join(map(str, rep['dims']))}")
+        ax.set_ylabel("free joint directions")
+        ax.set_ylim(-0.3, n + 0.5)
+        ax.legend(loc="center right", fontsize=8)
+        ax.grid(alpha=0.3)
+        ax = axes[1, col]
+        for i, lv in enumerate(LEVELS[:2]):
+            ax.plot(log.t, rec["angle"][:, i], label=f"{lv} (within the space given)")
+        ax.axhline(5.0, color="grey", ls="--", lw=0.8, label="5°")
+        ax.set_ylabel("detected vs true null space, deg")
+        ax.set_xlabel("t, s")
+        ax.set_yscale("log")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3, which="both")
+    fig.suptitle("Panda cascade: each level finds its redundancy and spares it to the next")
+    fig.tight_layout()
+    path = Path(out) / "cascade.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    written.append(path)
+    return written
