@@ -157,12 +157,20 @@ def test_build_qp_is_the_problem_that_is_solved(panda, rng, solver):
     np.testing.assert_allclose(stack.solve(state, 0.01), v, atol=1e-9)  # nothing changed
 
 
-@pytest.mark.parametrize("workspace", [True, False])
-def test_failed_solve_raises_with_the_problem(workspace):
+@pytest.mark.parametrize(
+    ("solver", "workspace", "options"),
+    [
+        ("osqp", True, {"max_iter": 1}),
+        ("osqp", False, {"max_iter": 1}),
+        ("daqp", False, {"iter_limit": 1}),
+    ],
+)
+def test_failed_solve_raises_with_the_problem(solver, workspace, options):
+    """An iteration limit too small to converge: the error carries the failed problem."""
     lim = JointLimits(q_min=-np.ones(3), q_max=np.ones(3), v_max=np.full(3, 0.1))
     task = LinearTask(np.eye(3), [5.0, -5.0, 5.0], name="far")
-    stack = Stack([task], limits=lim, solver="qp", qp_shortcut=False,
-                  osqp_workspace=workspace, qp_options={"max_iter": 1})  # fmt: skip
+    stack = Stack([task], limits=lim, solver="qp", qp_solver=solver, qp_shortcut=False,
+                  osqp_workspace=workspace, qp_options=options)  # fmt: skip
     with pytest.raises(SolverError) as info:
         stack.solve(State(0.0, np.zeros(3)), 0.01)
     assert isinstance(info.value.problem, qpsolvers.Problem) and info.value.level == 0

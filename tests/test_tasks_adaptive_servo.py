@@ -84,7 +84,7 @@ def test_converges_with_a_plain_measurement_function() -> None:
     assert float(last) < 0.05  # converged, px RMS
 
 
-def _paper_run(rig, detector, seconds=10.0, dt=0.033):
+def _paper_run(rig, detector, seconds=10.0, dt=0.033, **stack_kw):
     servo = AdaptiveVisualServo(
         lambda s: rig.features.value(s.q),  # the simulated camera: pixels only
         rig.target,
@@ -94,7 +94,7 @@ def _paper_run(rig, detector, seconds=10.0, dt=0.033):
         gain=10.0,
         damping=20.0,
     )
-    stack = Stack([servo, Posture(4, {2: -np.pi / 3}, gain=1.0)])
+    stack = Stack([servo, Posture(4, {2: -np.pi / 3}, gain=1.0)], **stack_kw)
     q = rig.q0.copy()
     rms, theta3, room, qs = [], [], [], []
     for k in range(int(seconds / dt)):
@@ -115,8 +115,16 @@ def rig():
     return paper_rig()
 
 
-def test_paper_secondary_task_with_detection(rig):
-    servo, rms, theta3, room, qs = _paper_run(rig, "gap")
+RESOLUTIONS = [
+    {},
+    {"solver": "qp", "qp_solver": "osqp", "qp_shortcut": False},
+    {"solver": "qp", "qp_solver": "daqp", "qp_shortcut": False},
+]
+
+
+@pytest.mark.parametrize("stack_kw", RESOLUTIONS, ids=["pinv", "qp-osqp", "qp-daqp"])
+def test_paper_secondary_task_with_detection(rig, stack_kw):
+    servo, rms, theta3, room, qs = _paper_run(rig, "gap", **stack_kw)
     assert servo.detections and servo.detections[0].kind == "detect"
     first = servo.detections[0]
     assert 0.5 < first.t < 10.0 and first.directions.shape == (4, 1)
