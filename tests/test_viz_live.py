@@ -102,3 +102,59 @@ def test_play_serves_then_stops(robot) -> None:  # type: ignore[no-untyped-def]
     finally:
         server.close()
     assert not server.running and not reachable("127.0.0.1", port)
+
+
+def test_cli_play_serves_until_ctrl_c(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import signal
+    import sys
+
+    from test_viz_playback import paper_like_log
+
+    run = paper_like_log(duration=1.0, detect_at=0.5).save(tmp_path / "run.npz")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sparedof.cli", "play", str(run), "--speed", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline()
+        match = re.search(r"playing back at (http://127\.0\.0\.1:(\d+)/static/)", line)
+        assert match, line + proc.stderr.read() if proc.poll() is not None else line
+        port = int(match.group(2))
+        with urllib.request.urlopen(match.group(1), timeout=5) as response:
+            assert response.status == 200
+        proc.send_signal(signal.SIGINT)  # Ctrl-C
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert not reachable("127.0.0.1", port)  # the server went with it
+
+
+def test_server_stops_when_its_owner_is_killed() -> None:
+    import signal
+    import sys
+    import time
+
+    code = (
+        "from sparedof.viz.live import ViewerServer; s = ViewerServer(); "
+        "print(s.web_url, flush=True); import time; time.sleep(60)"
+    )
+    owner = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert owner.stdout is not None
+        port = urlparse(owner.stdout.readline().strip()).port
+        assert port and reachable("127.0.0.1", port)
+        owner.send_signal(signal.SIGKILL)  # no atexit, no cleanup
+        owner.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while reachable("127.0.0.1", port) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not reachable("127.0.0.1", port)  # the orphaned server stopped itself
+    finally:
+        if owner.poll() is None:
+            owner.kill()
+            owner.wait()

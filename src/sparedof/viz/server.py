@@ -37,10 +37,22 @@ def make_bridge() -> Any:
 
 
 def main() -> int:
-    """Start the bridge, print its URLs, serve until interrupted."""
+    """Start the bridge, print its URLs, serve until interrupted or orphaned."""
+    import os
+
+    import tornado.ioloop
+
+    parent = os.getppid()
     bridge = make_bridge()
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
+
+    def stop_if_orphaned() -> None:
+        # the process that started us died without stopping us (killed): stop too
+        if os.getppid() != parent:
+            bridge.ioloop.stop()
+
+    tornado.ioloop.PeriodicCallback(stop_if_orphaned, 1000).start()
     with contextlib.suppress(KeyboardInterrupt):
         bridge.run()
     return 0
