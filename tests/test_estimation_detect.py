@@ -275,3 +275,21 @@ def test_rest_is_not_redundancy():
         for _ in range(5000):
             est.update(np.zeros(4), np.zeros(8))
         assert est.detections == [] and est.steps == 0
+
+
+def test_detector_object_is_not_shared_and_plain_covariance_works():
+    det = GapDetector()
+    a = JacobianEstimator(J0_PAPER, detector=det)
+    b = JacobianEstimator(J0_PAPER, detector=det)
+    closed_loop(a, lambda t: J_PAPER, 0.01, 2.0)
+    assert a.rank == 3 and b.rank == 4 and not det.latched
+    assert a.detector is not det and b.detector is not det
+    # the plain P loses definiteness on degenerate runs; a detector on it must not raise
+    for kind in ("gap", "pivot"):
+        est = JacobianEstimator(
+            J0_PAPER, covariance="plain", detector=kind, d_max=np.inf, dead_zone=0.0
+        )
+        with np.errstate(all="ignore"):
+            for _ in range(400):
+                est.update(np.array([1e-3, -1e-3, 0.0, 0.0]), np.zeros(8))
+        assert est.steps == 400

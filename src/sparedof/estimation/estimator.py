@@ -67,7 +67,8 @@ class JacobianEstimator:
         covariance: ``"ud"`` (Bierman, default) or ``"plain"`` (eq. 5 as printed,
             corrected; the reference).
         detector: None, ``"gap"``, ``"pivot"`` or a
-            :class:`~sparedof.estimation.detectors.Detector` object.
+            :class:`~sparedof.estimation.detectors.Detector` object (copied: read
+            the estimator's own through :attr:`detector`).
         dead_zone: skip updates with |Δθ| ≤ dead_zone, rad (default 1e-6).
         d_max: clamp of each pivot (diagonal element for "plain") after
             forgetting, rad⁻² (default 1e10 · max diag P0; ``inf`` disables it).
@@ -125,6 +126,8 @@ class JacobianEstimator:
             det = None
         else:
             det = make_detector(detector, **detector_options)
+            if det is detector:  # a caller's object: never share its state between estimators
+                det = copy.deepcopy(det)
             det.bind(n)
 
         self._m, self._n = m, n
@@ -332,16 +335,24 @@ class JacobianEstimator:
     def _excitation(self) -> np.ndarray:
         return self._E
 
+    def _plain_factor(self) -> tuple[np.ndarray, np.ndarray]:
+        # The plain P may have lost definiteness (the reason for UD): a detector on it
+        # then sees its diagonal, rather than an exception in the middle of update().
+        try:
+            return ud_factor(0.5 * (self._Pm + self._Pm.T))
+        except ConfigurationError:
+            return np.eye(self._n), np.maximum(np.abs(np.diag(self._Pm)), 1e-300)
+
     def _pivots(self) -> np.ndarray:
         if self._covariance == "plain":
-            return ud_factor(self._Pm)[1]
+            return self._plain_factor()[1]
         if self._py:
             return np.array(self._dl)
         return self._dm.copy()
 
     def _U_matrix(self) -> np.ndarray:
         if self._covariance == "plain":
-            return ud_factor(self._Pm)[0]
+            return self._plain_factor()[0]
         if self._py:
             U = np.eye(self._n)
             for j, col in enumerate(self._Ucols):
