@@ -162,7 +162,7 @@ def detection_figure(logs: Mapping[str, Log], path: Path) -> Path:
         bottom.set_ylabel("σ_j (px/rad)")
         bottom.set_xlabel("time t (s)")
         for ax in (top, bottom):
-            ax.grid(True, alpha=0.3, which="both")
+            ax.grid(True, alpha=0.3)
             _draw_detections(ax, log, task, color if name != "case2" else "k", label=ax is top)
         if _detect_times(log, task):
             top.legend(loc="upper right", fontsize=7, ncol=2)

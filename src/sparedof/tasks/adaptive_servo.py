@@ -171,7 +171,8 @@ class AdaptiveVisualServo(Task):
             "sigma": np.array(sigma, dtype=float),
             "rank": int(est.rank),
         }
-        d = getattr(est, "d", None)
+        # a "plain" estimator has no UD pivots (its .d raises rather than being None)
+        d = getattr(est, "d", None) if getattr(est, "covariance", "ud") == "ud" else None
         if d is not None:
             out["d"] = np.array(d, dtype=float)
         return out
