@@ -39,16 +39,49 @@ J_PAPER = np.array(
 
 
 def _stepper(est: JacobianEstimator, J: np.ndarray, seed: int = 0):
+    """One update per call; the estimator restarts from its initial state every 2048
+    calls, so that the plain P, which diverges on long runs (see the robustness
+    table), is timed on finite numbers like the others."""
     rng = np.random.default_rng(seed)
-    H = rng.normal(size=(4096, J.shape[1])) * 1e-3
-    X = H @ J.T + 0.01 * rng.normal(size=(4096, J.shape[0]))
-    state = {"i": 0}
+    H = rng.normal(size=(2048, J.shape[1])) * 1e-3
+    X = H @ J.T + 0.01 * rng.normal(size=(2048, J.shape[0]))
+    state = {"i": 0, "est": est.copy()}
 
     def step() -> None:
-        i = state["i"] = (state["i"] + 1) & 4095
-        est.update(H[i], X[i])
+        i = state["i"] = (state["i"] + 1) & 2047
+        if not i:
+            state["est"] = est.copy()
+        state["est"].update(H[i], X[i])
 
     return step
+
+
+def robustness_notes(steps: int = 40_000) -> str:
+    """Plain P against UD on a long, rich, noisy open-loop run (ρ = 0.8)."""
+    lines = [
+        f"**Plain P against UD, {steps} rich updates** (Δθ ~ 10⁻³ rad in every joint, "
+        "0.01 px noise, ρ = 0.8, default bounds): relative error of Ĵ at the end and the "
+        "largest diagonal element of P.",
+        "",
+        "| n | plain: ‖Ĵ−J‖/‖J‖ | plain: max P_ii | UD: ‖Ĵ−J‖/‖J‖ | UD: max P_ii |",
+        "|---:|---:|---:|---:|---:|",
+    ]
+    for n in (4, 7, 14, 28, 56):
+        J = rank_deficient_plant(8, n, min(8, n), seed=n)
+        rng = np.random.default_rng(0)
+        H = rng.normal(size=(4096, n)) * 1e-3
+        X = H @ J.T + 0.01 * rng.normal(size=(4096, 8))
+        row = [str(n)]
+        for cov in ("plain", "ud"):
+            est = JacobianEstimator(100.0 * np.eye(8, n), rho=0.8, covariance=cov)
+            with np.errstate(all="ignore"):
+                for k in range(steps):
+                    est.update(H[k & 4095], X[k & 4095])
+                err = float(np.linalg.norm(est.J - J) / np.linalg.norm(J))
+                pmax = float(np.max(np.diag(est.P)))
+            row += [f"{err:.3g}", f"{pmax:.3g}"]
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines)
 
 
 def step_rows(bench: Bench) -> None:
@@ -134,7 +167,7 @@ def windup_row(bench: Bench) -> str:
 
 
 def main(argv: list[str]) -> None:
-    notes = detection_notes()
+    notes = detection_notes() + "\n\n" + robustness_notes()
     print(notes)
     bench = Bench(
         "estimator",
