@@ -17,6 +17,9 @@ def damped_solve(
     """w = A⁺_λ b from A's SVD, truncated to ``rank`` (λ in task units per rad)."""
     if rank == 0:
         return np.zeros(Vt.shape[1])
+    if Vt.shape[1] == 1:  # one column: plain floats
+        s0 = float(s[0])
+        return np.array([float(U[:, 0] @ b) * s0 / (s0 * s0 + damping * damping)])
     sr = s[:rank]
     coef = (b @ U[:, :rank]) * (sr / (sr * sr + damping * damping))
     out: np.ndarray = coef @ Vt[:rank]

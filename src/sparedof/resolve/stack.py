@@ -302,9 +302,7 @@ class Stack:
             norm = math.sqrt(float(A[:, 0] @ A[:, 0]))
             if not math.isfinite(norm):
                 raise NonFiniteError(f"level {level.name!r}: non-finite Jacobian {J.tolist()}")
-            U = np.zeros((A.shape[0], 1))
-            if norm > 0.0:
-                U[:, 0] = A[:, 0] / norm
+            U = A / norm if norm > 0.0 else np.zeros_like(A)
             s, Vt = np.array([norm]), _ONE
         else:
             U, s, Vt = svd_full(A)
