@@ -29,7 +29,9 @@ def test_principal_angle_against_a_rotation() -> None:
     plane = np.eye(3)[:, :2]
     tilted = np.array([[1.0, 0.0], [0.0, math.cos(0.2)], [0.0, math.sin(0.2)]])
     assert principal_angle_deg(plane, tilted) == pytest.approx(math.degrees(0.2), abs=1e-6)
-    assert principal_angle_deg(a, plane) == 90.0  # different dimensions
+    assert principal_angle_deg(a, plane) == pytest.approx(0.0, abs=1e-6)  # a line in it
+    assert principal_angle_deg(np.array([[0.0], [0.0], [1.0]]), plane) == pytest.approx(90.0)
+    assert principal_angle_deg(tilted, a) == pytest.approx(0.0, abs=1e-6)
     assert principal_angle_deg(np.zeros((3, 0)), a) is None
 
 

@@ -14,7 +14,9 @@ Per task (``summary["tasks"][name]``):
   ``first_detection_s``, ``detection_times_s`` (every "detect" event), ``events``
   (detections and releases), ``true_count`` and ``null_angle_deg``: the largest
   principal angle between the detected null space at the end of the run and the
-  true one from Pinocchio (None when nothing was detected).
+  true one from Pinocchio (None when nothing was detected; when the dimensions
+  differ, how far the smaller one is from lying inside the larger: compare
+  ``count`` with ``true_count``).
 
 A run's summary adds ``dt``, ``steps``, ``duration_s``, ``wall_time_s``, the primary
 task's ``rms_image_error_px`` and ``redundancy`` hoisted to the top, and per joint goal
@@ -50,8 +52,9 @@ def principal_angle_deg(a: np.ndarray, b: np.ndarray) -> float | None:
         b: (n, l) basis.
 
     Returns:
-        The angle in [0, 90]; 90 when the dimensions differ (one subspace has a
-        direction orthogonal to the other); None if either is empty.
+        The angle in [0, 90]. When the dimensions differ it is the largest of the
+        min(k, l) principal angles: how far the smaller subspace is from lying inside
+        the larger one (0: contained). None if either is empty.
     """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -59,8 +62,6 @@ def principal_angle_deg(a: np.ndarray, b: np.ndarray) -> float | None:
         return None
     qa, _ = np.linalg.qr(a)
     qb, _ = np.linalg.qr(b)
-    if qa.shape[1] != qb.shape[1]:
-        return 90.0
     s = np.linalg.svd(qa.T @ qb, compute_uv=False)
     return float(np.degrees(np.arccos(np.clip(s.min(), -1.0, 1.0))))
 
@@ -128,7 +129,7 @@ def _task_summary(log: Log, name: str, after_s: float) -> dict[str, Any]:
             "null_angle_deg": (
                 principal_angle_deg(detected, truth)
                 if count and truth is not None
-                else (90.0 if count and truth_raw is not None else None)
+                else (90.0 if count and truth_raw is not None else None)  # truth is {0}
             ),
         }
     return out
