@@ -176,3 +176,20 @@ def test_point_behind_a_camera_raises(rig) -> None:
     sensor = FeatureSensor(ImageFeatures([away], rig.points))
     with pytest.raises(errors.NotVisibleError):
         sensor(State(0.0, np.asarray(rig.q0, dtype=float)))
+
+
+def test_live_view_runs_in_real_time(arm4dof: Robot) -> None:
+    import time
+    import urllib.request
+
+    sim = _posture_sim(arm4dof, viz=True)
+    t0 = time.perf_counter()
+    log = sim.run(0.3, progress=False)
+    try:
+        assert time.perf_counter() - t0 >= 0.25  # paced to the simulated time
+        assert len(log) == 30
+        assert "127.0.0.1" in sim.live.url
+        with urllib.request.urlopen(sim.live.url, timeout=5) as page:
+            assert page.status == 200
+    finally:
+        sim.live.close()

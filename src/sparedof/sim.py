@@ -279,7 +279,9 @@ class Simulation:
         dt: control period Δt, s.
         q0: (n,) initial joint positions, rad | m.
         events: scheduled :class:`TaskSwitch` and :class:`JointFault` events.
-        viz: show the run live in meshcat (``sparedof.viz.LiveView``) as it goes.
+        viz: show the run live in meshcat (``sparedof.viz.LiveView``, on 127.0.0.1;
+            its URL is printed), in real time. The view stays open after the run
+            (``sim.live``) until the process exits.
         meta: extra JSON-serialisable description stored in ``log.meta``
             (the scenario name and parameters, the target path, the cameras ...).
         on_not_visible: what a point going behind a camera does: ``"raise"``
@@ -318,6 +320,7 @@ class Simulation:
         self.q0 = q0
         self.n = n
         self.viz = bool(viz)
+        self.live: Any = None  # the LiveView of the last run with viz=True
         self.meta: dict[str, Any] = dict(meta or {})
         if on_not_visible not in ("raise", "stop"):
             raise ConfigurationError(
@@ -393,6 +396,7 @@ class Simulation:
         rec = LogRecorder(n, steps, joint_names=list(self.robot.joint_names), meta=meta)
         bar = Progress(steps, label=str(meta.get("name", "sim")), enabled=progress)
         live = self._live_view() if self.viz else None
+        self.live = live
         live_every = max(1, round(1.0 / (30.0 * dt)))
 
         q = self.q0.copy()
@@ -453,6 +457,10 @@ class Simulation:
             q += u * dt
             if live is not None and k % live_every == 0:
                 _live_update(live, q, extras, t)
+                # a live view runs in real time: otherwise 50 s would flash past in 0.4 s
+                ahead = wall0 + t + dt - time.perf_counter()
+                if ahead > 0:
+                    time.sleep(ahead)
             bar.update(k + 1)
         bar.close()
         log = rec.finish()
