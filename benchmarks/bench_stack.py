@@ -194,18 +194,11 @@ def main() -> None:
             ),
             (kind, build, "qp daqp forced", {"qp_solver": "daqp", "qp_shortcut": False}),
         ]
-    pink_daqp = bench.time("pink solve_ik + daqp", pink_step(setup, "daqp"), group="Panda pink")
-    pink_osqp = bench.time("pink solve_ik + osqp", pink_step(setup, "osqp"), group="Panda pink")
     for kind in ("model", "adaptive"):
+        # pink is re-measured next to each group, so that both see the same machine load
         g = f"Panda, 3 levels, {kind}"
-        bench.add(
-            "pink solve_ik + daqp (above)",
-            pink_daqp.median_s,
-            pink_daqp.q1_s,
-            pink_daqp.q3_s,
-            group=g,
-            baseline=True,
-        )
+        bench.time("pink solve_ik + daqp", pink_step(setup, "daqp"), group=g, baseline=True)
+        pink_osqp = bench.time("pink solve_ik + osqp", pink_step(setup, "osqp"), group=g)
         for k2, build, label, kw in rows:
             if k2 != kind:
                 continue

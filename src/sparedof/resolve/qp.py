@@ -66,7 +66,7 @@ OSQP_SETTINGS: dict[str, Any] = {
 }
 DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     "osqp": OSQP_SETTINGS,
-    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0},
+    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0},
 }
 
 
