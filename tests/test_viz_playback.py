@@ -178,3 +178,26 @@ def test_cli_writes_page(
     from sparedof import viz
 
     assert viz.read_page_data(out.read_text())["speed"] == 0.5
+
+
+def test_panda_page_uses_light_meshes(tmp_path: Path) -> None:
+    from sparedof import viz
+    from sparedof.robot import Robot
+
+    panda = Robot.load("panda")
+    rec = LogRecorder(panda.nv, 100, panda.joint_names, {"robot": panda.describe()})
+    q0 = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
+    for k in range(100):
+        rec.record(k * 0.033, q0 + 0.3 * np.sin(0.05 * k), np.zeros(panda.nv))
+    rec.detection(Detection("servo", 50, 50 * 0.033, "detect", np.eye(panda.nv)[:, :1]))
+    out = viz.write_html(rec.finish(), tmp_path / "panda.html")
+    html = out.read_text()
+    kinds = set()
+    for c in page_commands(html):
+        if c["type"] == "set_object":
+            obj = c["object"]
+            kinds.add(obj.get("object", {}).get("format"))  # .dae: a mesh-file object
+            kinds |= {g.get("format") for g in obj.get("geometries", [])}  # .stl: a geometry
+    assert "stl" in kinds and "dae" not in kinds  # the 11 MB of .dae would make a 15 MB page
+    print(f"Panda page, 100 steps: {out.stat().st_size / 1e6:.2f} MB")
+    assert out.stat().st_size < 3_000_000

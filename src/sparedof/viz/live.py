@@ -141,7 +141,8 @@ class LiveView:
             )
             scene.style(self.vis, eye, target)
             scene.draw_robot(self.vis, self.robot)
-            scene.draw_ghosts(self.vis, self.robot)
+            self._ghost = scene.RobotGeometry.of(robot, "auto")  # light meshes for 6 copies
+            scene.draw_ghosts(self.vis, self._ghost)
             scene.draw_cameras(self.vis, self.cameras, view_from=eye)
             if path_points is not None:
                 scene.draw_path(self.vis, path_points)
@@ -205,7 +206,7 @@ class LiveView:
         shown = set()
         for d, sign, qg in scene.ghost_configurations(qa, N):
             p = scene.ghost_path(d, sign)
-            scene.place_robot(self.vis, self.robot, qg, p)
+            scene.place_robot(self.vis, self._ghost, qg, p)
             shown.add(p)
         for p in shown ^ self._ghosts_shown:
             self.vis[p].set_property("visible", p in shown)

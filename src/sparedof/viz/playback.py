@@ -333,7 +333,8 @@ def build(
     eye, target = scene.default_view(np.vstack(extent))
     scene.style(vis, eye, target)
     scene.draw_robot(vis, geom)
-    ghost_geom = geom if geometry != "auto" else scene.RobotGeometry.of(robot, "auto")
+    # ghosts are up to six more robots: light meshes ("auto") whatever the robot's
+    ghost_geom = scene.RobotGeometry.of(robot, "auto")
     scene.draw_ghosts(vis, ghost_geom)
     scene.draw_cameras(vis, cams, view_from=eye)
     if path_pts is not None:

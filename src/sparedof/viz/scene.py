@@ -92,9 +92,9 @@ class RobotGeometry:
         visual = getattr(robot, "visual_model", None)
         collision = getattr(robot, "collision_model", None)
         if geometry == "auto":
-            geometry = "visual"
-            if visual is None or (collision is not None and mesh_bytes(visual) > AUTO_MESH_BUDGET):
-                geometry = "collision" if collision is not None else "visual"
+            has_collision = collision is not None and len(collision.geometryObjects) > 0
+            too_big = visual is None or mesh_bytes(visual) > AUTO_MESH_BUDGET
+            geometry = "collision" if has_collision and too_big else "visual"
         gm = visual if geometry == "visual" else collision
         if gm is None:
             raise ConfigurationError(
@@ -536,7 +536,8 @@ def style(vis: Any, eye: np.ndarray, target: np.ndarray) -> None:
 
 def default_view(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """An (eye, target) pair that frames ``points`` (M, 3) from the front-left, above."""
-    lo, hi = points.min(axis=0), points.max(axis=0)
+    # joint origins and path points: pad for the links' and meshes' thickness
+    lo, hi = points.min(axis=0) - 0.12, points.max(axis=0) + 0.12
     centre = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.3)
     direction = np.array([0.9, -1.0, 0.5])
