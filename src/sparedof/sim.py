@@ -376,6 +376,10 @@ class Simulation:
     def run(self, duration: float, progress: bool | None = None) -> Log:
         """Simulate ``duration`` seconds and return the recorded :class:`Log`.
 
+        Each call starts the plant again at ``q0``, but the tasks keep their state
+        (an adaptive task's estimate, its latched redundancy): build a new stack to
+        start afresh, or call again to see what a trained controller does.
+
         Args:
             duration: simulated time, s; the run has round(duration / dt) steps.
             progress: None: a progress bar on stderr when it is a terminal;
