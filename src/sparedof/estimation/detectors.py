@@ -225,10 +225,13 @@ class Detector:
             top = sig[r - 1] if r >= 1 else 0.0
             if self.track:  # first follow the configuration, then judge the latch
                 T = Vt[r:].T  # trailing subspace (n, k + u)
-                self._N = _closest(T, self._N)
                 if u:
+                    self._N = _closest(T, self._N)
                     self._unknown = _closest(T, self._unknown)
-            along = float(np.linalg.norm(J @ self._N, 2))
+                else:
+                    self._N = T  # the whole trailing subspace: any basis of it will do
+            # ‖Ĵ N‖₂: the largest trailing σ when N is exactly the trailing subspace
+            along = float(sig[r]) if self.track and not u else float(np.linalg.norm(J @ self._N, 2))
             # The reference σ is the larger of now and at the latch, so that kept
             # directions still converging towards zero (a redundancy about to grow)
             # do not look like a release.
