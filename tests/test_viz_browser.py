@@ -1,4 +1,4 @@
-"""The standalone playback page, loaded in a real headless Chromium (Debian's).
+"""The standalone playback page and the live view, in a real headless Chromium (Debian's).
 
 The page is written offline (a Content-Security-Policy forbids any request),
 Chromium renders it with SwiftShader's software WebGL, and the screenshot must
@@ -47,8 +47,8 @@ def chromium() -> str:
     )
 
 
-def screenshot(page: Path, out: Path, profile: Path, fragment: str = "") -> np.ndarray:
-    """Render ``page`` in headless Chromium with a new empty profile; the RGB pixels."""
+def screenshot(url: str, out: Path, profile: Path) -> np.ndarray:
+    """Render ``url`` in headless Chromium with a new empty profile; the RGB pixels."""
     from PIL import Image
 
     profile.mkdir()
@@ -60,7 +60,7 @@ def screenshot(page: Path, out: Path, profile: Path, fragment: str = "") -> np.n
         f"--window-size={WIDTH},{HEIGHT}",
         "--virtual-time-budget=4000",
         "--enable-logging=stderr",
-        page.as_uri() + fragment,
+        url,
     ]
     result = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert result.returncode == 0 and out.exists(), result.stderr[-2000:]
@@ -94,7 +94,7 @@ def test_standalone_page_draws_the_robot(tmp_path: Path) -> None:
 
     log = paper_like_log(duration=2.0, detect_at=1.0)
     page = viz.write_html(log, tmp_path / "playback.html", autoplay=False)
-    img = screenshot(page, tmp_path / "shot.png", tmp_path / "profile")
+    img = screenshot(page.as_uri(), tmp_path / "shot.png", tmp_path / "profile")
     assert img.shape == (HEIGHT, WIDTH, 3)
     if os.environ.get("SPAREDOF_SHOTS"):  # keep the screenshot to look at
         shutil.copy(tmp_path / "shot.png", Path(os.environ["SPAREDOF_SHOTS"]) / "playback.png")
@@ -134,8 +134,8 @@ def test_ghosts_appear_after_the_detection(tmp_path: Path) -> None:
 
     log = paper_like_log(duration=2.0, detect_at=1.0)
     page = viz.write_html(log, tmp_path / "playback.html", image_plane=False)
-    before = screenshot(page, tmp_path / "before.png", tmp_path / "p1", "#t=0.5")
-    after = screenshot(page, tmp_path / "after.png", tmp_path / "p2", "#t=1.8")
+    before = screenshot(page.as_uri() + "#t=0.5", tmp_path / "before.png", tmp_path / "p1")
+    after = screenshot(page.as_uri() + "#t=1.8", tmp_path / "after.png", tmp_path / "p2")
     if os.environ.get("SPAREDOF_SHOTS"):
         for name in ("before.png", "after.png"):
             shutil.copy(tmp_path / name, Path(os.environ["SPAREDOF_SHOTS"]) / f"ghost_{name}")
@@ -144,3 +144,19 @@ def test_ghosts_appear_after_the_detection(tmp_path: Path) -> None:
     assert cyan(after).sum() > 5 * max(cyan(before).sum(), 1)
     # seeking moved the robot: the two moments differ
     assert np.abs(after - before).sum(axis=2).astype(bool).mean() > 0.005
+
+
+@pytest.mark.browser
+def test_live_view_draws_the_robot(tmp_path: Path) -> None:
+    from sparedof.features import paper_rig
+    from sparedof.viz import LiveView
+
+    rig = paper_rig()
+    with LiveView(rig.robot, rig.cameras, path=rig.path.sample(60), quiet=True) as view:
+        q = np.array(rig.q0)
+        view.update(q, points=rig.points.positions(q), targets=rig.target.points(0.0))
+        img = screenshot(view.url, tmp_path / "live.png", tmp_path / "profile")
+    assert img.std() > 10
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    orange = (r > 140) & (r - b > 100) & (g > 0.35 * r) & (g < 0.8 * r)
+    assert orange.sum() > 200, orange.sum()  # the arm came over the websocket
