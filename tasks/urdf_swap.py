@@ -1,0 +1,270 @@
+"""URDF swap-in: the adaptive servo and the posture below it, on any serial robot.
+
+Give a URDF and the tool frame; nothing else changes::
+
+    sparedof run tasks/urdf_swap.py --param urdf=path/to/robot.urdf --param tool_frame=tool0 \\
+        --json out/summary.json
+
+Optional: ``q0`` (start, comma-separated, rad | m; default: found automatically, see
+:func:`start_configuration`), ``locked`` (joints to remove: ``name`` or
+``name=value``, comma-separated), ``package_dirs`` (folders that ``package://``
+mesh URIs resolve against), ``offset`` (the tool point in the tool frame, m).
+``urdf`` may also name an example-robot-data robot (``panda``, ``ur5`` ...).
+
+What it builds, for a robot of n joints (revolute, continuous and prismatic joints,
+fixed joints between them, locked joints removed):
+
+- two fixed cameras, placed automatically (``sparedof.placement.place_stereo``) to see
+  the tool point's workspace around q0 with the target circle inside both images;
+- a probe (``sparedof.tasks.Probe``) that excites every joint direction for
+  ``probe_time`` s while the tasks below are off: the n × 4 prior Ĵ(0) cannot drive
+  n − 4 of them, and unknown is not redundant;
+- an adaptive visual servo on the tool point (4 features: rank 3) tracking a small
+  circle. A spatial arm with n ≥ 3 joints must find n − 3 redundant directions;
+- a posture task (hold the start posture) in the detected null space; joint limits.
+
+``--json`` gives, under ``redundancy``: ``count`` (directions found),
+``true_count`` (n − 3 for a spatial arm) and ``null_angle_deg`` (largest principal
+angle to the true null space from Pinocchio, at the end of the run).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sparedof.scenario import Run, Scenario
+
+DESCRIPTION = (
+    "Any serial URDF: automatic stereo cameras, an adaptive servo on the tool point "
+    "tracking a small circle (finds n − 3 redundant directions), posture in its null space."
+)
+
+PARAMETERS: dict[str, Any] = {
+    "urdf": "panda",  # a URDF path, or an example-robot-data name
+    "tool_frame": "",  # the tool frame (default: the model's last frame)
+    "q0": [0.0],  # start, rad | m ([] or [0.0] with n != 1: automatic)
+    "locked": [""],  # joints to lock: "name" (at neutral) or "name=value"
+    "package_dirs": [""],  # folders for package:// URIs
+    "offset": [0.0, 0.0, 0.0],  # m, tool point in the tool frame
+    "solver": "pinv",
+    "dt": 0.02,  # s
+    "duration": 12.0,  # s
+    "probe_time": 0.0,  # s, identification phase (0: max(1 s, 8 n dt))
+    "probe_amplitude": 0.3,  # rad/s | m/s per joint
+    "probe_frequency": 3.0,  # Hz
+    "prior": 1000.0,  # px/rad, Ĵ(0) = prior · [I₄ 0]
+    "rho": 0.8,
+    "gap": 0.1,  # gap detector threshold σ_{r+1}/σ_r
+    "gain": 10.0,  # 1/s
+    "damping": 20.0,  # px/rad
+    "posture_gain": 1.0,  # 1/s
+    "diameter": 0.05,  # m, the target circle
+    "period": 5.0,  # s per turn
+    "noise_px": 0.0,
+    "seed": 0,
+}
+
+CHOICES = {"solver": ("pinv", "qp")}
+
+SERVO, POSTURE = "servo", "posture"
+
+
+def _clean(items: Any) -> list[str]:
+    return [str(s).strip() for s in items if str(s).strip()]
+
+
+def load_robot(params: dict[str, Any]) -> Any:
+    """The robot the parameters name (URDF path or example-robot-data name), joints locked.
+
+    Raises:
+        ModelFileNotFound, ModelError, RobotNotFound, JointNotFound: from ``sparedof.robot``.
+        ConfigurationError: fewer than 3 joints remain (a tool point has 3 coordinates).
+    """
+    from sparedof.errors import ConfigurationError
+    from sparedof.robot import Robot
+
+    locked: dict[str, float] | list[str] | None = None
+    items = _clean(params["locked"])
+    if items:
+        if all("=" in s for s in items):
+            locked = {k.strip(): float(v) for k, v in (s.split("=", 1) for s in items)}
+        elif any("=" in s for s in items):
+            raise ConfigurationError(
+                f"locked: give all joints as name=value or all as names, got {items}"
+            )
+        else:
+            locked = items
+    dirs = _clean(params["package_dirs"]) or None
+    spec = str(params["urdf"])
+    if spec.endswith(".urdf") or "/" in spec:
+        robot = Robot.from_urdf(spec, package_dirs=dirs, locked_joints=locked)
+    else:
+        if locked or dirs:
+            raise ConfigurationError(
+                f"locked and package_dirs need a URDF path; {spec!r} is a robot name"
+            )
+        robot = Robot.load(spec)
+    if robot.nv < 3:
+        raise ConfigurationError(
+            f"{robot.name!r} has {robot.nv} joint(s) {robot.joint_names} after locking; a tool "
+            "point moves in 3-D, so the swap-in needs a chain of at least 3 joints"
+        )
+    return robot
+
+
+def tool_frame(robot: Any, params: dict[str, Any]) -> str:
+    """The tool frame: the parameter, checked (FrameNotFound lists the frames), or the last."""
+    name = str(params["tool_frame"]).strip()
+    if not name:
+        return str(robot.frame_names[-1])
+    robot.frame_id(name)  # FrameNotFound with the valid names
+    return name
+
+
+def start_configuration(robot: Any, frame: str, offset: np.ndarray, seed: int = 0) -> np.ndarray:
+    """A start where the tool point is far from singular: neutral, or the best of a search.
+
+    Scenario set-up (reads the model, like placing the cameras): the neutral
+    configuration if the tool point's position Jacobian there has σ₃/σ₁ > 0.3,
+    otherwise the best-conditioned of 400 configurations drawn in the middle half of
+    the joint ranges (±1 rad | m around neutral where a joint is unbounded).
+    """
+    lo, hi = np.asarray(robot.q_min, float), np.asarray(robot.q_max, float)
+    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), robot.q_neutral)
+    half = np.where(np.isfinite(hi - lo), 0.25 * (hi - lo), 1.0)
+
+    def score(q: np.ndarray) -> float:
+        s = np.linalg.svd(robot.point_jacobian(q, frame, offset), compute_uv=False)
+        return float(s[2] / s[0]) if s[0] > 0 else 0.0
+
+    best = np.array(robot.q_neutral, dtype=float)
+    best_score = score(best)
+    if best_score > 0.3:
+        return best
+    rng = np.random.default_rng(seed)
+    for _ in range(400):
+        q = mid + half * rng.uniform(-1.0, 1.0, robot.nv)
+        sc = score(q)
+        if sc > best_score:
+            best, best_score = q, sc
+    return best
+
+
+def build(params: dict[str, Any]) -> Scenario:
+    """One run on the robot the parameters name."""
+    from sparedof.errors import ShapeError
+    from sparedof.estimation import JacobianEstimator
+    from sparedof.features import FramePoints, ImageFeatures, ImageTarget
+    from sparedof.placement import place_stereo
+    from sparedof.resolve import Stack
+    from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
+    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
+    from sparedof.tasks.probe import Probe
+    from sparedof.trajectories import Circle
+
+    robot = load_robot(params)
+    n = robot.nv
+    frame = tool_frame(robot, params)
+    offset = np.array(params["offset"], dtype=float)
+    if offset.shape != (3,):
+        raise ShapeError("offset", "(3,)", offset.shape)
+    q0 = np.array(params["q0"], dtype=float)
+    if q0.size == 0 or (q0.size == 1 and n != 1):
+        q0 = start_configuration(robot, frame, offset, params["seed"])
+    elif q0.shape != (n,):
+        raise ShapeError(f"q0 of {robot.name!r} (joints {robot.joint_names})", f"({n},)", q0.shape)
+    q0 = np.clip(q0, robot.q_min, robot.q_max)
+    dt = params["dt"]
+    hold = params["probe_time"] or max(1.0, 8.0 * n * dt)
+
+    p0 = robot.frame_position(q0, frame, offset)
+    # the circle starts at the tool point, in the vertical plane facing the cameras
+    facing = np.array([p0[0], p0[1], 0.0])
+    facing = facing / np.linalg.norm(facing) if np.linalg.norm(facing) > 0.05 else np.eye(3)[0]
+    circle = Circle(
+        p0, params["diameter"], params["period"], cycles=1000.0, normal=facing, start_angle=0.0
+    )
+    shift = p0 - circle.position(0.0)
+    ring = circle.sample(64) + shift
+
+    def path(t: float) -> np.ndarray:
+        return circle.position(max(0.0, t - hold)) + shift
+
+    placement = place_stereo(
+        robot, frame, q0, offset=offset, extra_points=ring, spread=0.1, baseline_deg=90.0
+    )
+    cams = placement.cameras
+    features = ImageFeatures(cams, FramePoints(robot, frame, [offset]))
+    prior = np.zeros((4, n))
+    prior[:, : min(4, n)] = params["prior"] * np.eye(4)[:, : min(4, n)]
+    estimator = JacobianEstimator(
+        prior,
+        rho=params["rho"],
+        P0=1e4 * np.eye(n),
+        detector="gap",
+        gap=params["gap"],
+        d_max=1e7,
+        release_ratio=1.0,
+        min_steps=round(hold / dt) + 50,
+    )
+    servo = AdaptiveVisualServo(
+        FeatureSensor(features, noise_px=params["noise_px"], seed=params["seed"]),
+        ImageTarget(cams, [p0], path),
+        estimator,
+        gain=params["gain"],
+        damping=params["damping"],
+        name=SERVO,
+    )
+    posture = Posture(robot, q0, gain=params["posture_gain"], name=POSTURE)
+    probe = Probe(
+        estimator,
+        amplitude=params["probe_amplitude"],
+        frequency=params["probe_frequency"],
+        directions="all",
+        duration=hold,
+        threshold=1e9,
+        seed=params["seed"],
+    )
+    stack = Stack(
+        [probe, Switchable(servo, on=False), Switchable(posture, on=False)],
+        limits=[JointLimits(robot)],
+        solver=params["solver"],
+    )
+    sim = Simulation(
+        robot,
+        stack,
+        dt=dt,
+        q0=q0,
+        events=[TaskSwitch(hold, SERVO), TaskSwitch(hold, POSTURE)],
+        meta={
+            "name": robot.name,
+            "path": np.vstack([ring, ring[:1]]),
+            "tool_frame": frame,
+            "cameras_placement": placement.describe(),
+            "probe_time_s": hold,
+            "expected_redundancy": n - 3,
+        },
+    )
+    run = Run(
+        name=str(robot.name),
+        simulation=sim,
+        duration=params["duration"],
+        description=f"{robot.name}: {n} joints, tool {frame!r}",
+        primary=SERVO,
+        after_s=hold + 1.0,
+        label=str(robot.name),
+    )
+    return Scenario(runs=[run], name="urdf_swap")
+
+
+def figures(logs: dict[str, Any], out: Path) -> list[Path]:
+    """Prints, per run, the directions found against n − 3."""
+    for name, log in logs.items():
+        final = (log.meta.get("final") or {}).get(SERVO, {})
+        k = np.asarray(final.get("redundant_directions", []), dtype=float)
+        count = k.reshape(log.q.shape[1], -1).shape[1] if k.size else 0
+        print(f"{name}: {count} redundant directions found, expected {log.q.shape[1] - 3}")
+    return []
