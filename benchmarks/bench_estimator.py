@@ -13,6 +13,7 @@ and the 10⁶-update wind-up run. Targets: UD + J update ≤ 15 µs at n = 7 and
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -167,7 +168,15 @@ def windup_row(bench: Bench) -> str:
 
 
 def main(argv: list[str]) -> None:
-    notes = detection_notes() + "\n\n" + robustness_notes()
+    load = os.getloadavg()[0]
+    notes = (
+        f"Load average when started: {load:.1f} on {os.cpu_count()} cores (other jobs "
+        "running inflate the medians; the ratios are measured in the same process). "
+        "Each timed row restarts its estimator every 2048 updates.\n\n"
+        + detection_notes()
+        + "\n\n"
+        + robustness_notes()
+    )
     print(notes)
     bench = Bench(
         "estimator",
