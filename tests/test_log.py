@@ -76,3 +76,14 @@ def test_frame_indices_subsample() -> None:
     idx = log.frame_indices(fps=25)
     assert idx[0] == 0 and idx[-1] == 99
     assert len(idx) <= 27
+
+
+def test_saved_file_has_the_usual_mode(tmp_path: Path) -> None:
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        path = _recorded().save(tmp_path / "run.npz")
+    finally:
+        os.umask(umask)
+    assert path.stat().st_mode & 0o777 == 0o644

@@ -33,6 +33,9 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default=None, help="output folder")
     run.add_argument("--json", default=None, metavar="PATH", help="write the run summary here")
     run.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    run.add_argument(
+        "--viz", action="store_true", help="watch the run live in meshcat (127.0.0.1 only)"
+    )
 
     play = sub.add_parser("play", help="play a saved run back in meshcat")
     play.add_argument("run", help="a saved run (.npz)")
