@@ -15,6 +15,14 @@ No wind-up, by two documented mechanisms:
 
 Bad input (wrong shape, NaN or inf, values so large that their squares overflow)
 raises a :class:`~sparedof.errors.SparedofError` before anything is modified.
+
+With a detector (:mod:`sparedof.estimation.detectors`), :attr:`J` is the estimate
+truncated to the latched rank, Ĵ (I − N Nᵀ), and :attr:`redundant_directions` is N:
+what a task spares to the tasks below it. Directions never excited are reported as
+:attr:`unknown_directions` and are neither spared nor used (the estimate there is
+still the prior). Known limit: with camera noise of 0.5 px on the paper's arm at
+ρ = 0.8, weakly excited directions learn noise slopes and σ₁ of Ĵ grows to ~10⁴–10⁵
+px/rad (true 1.4·10³); at 0.1 px the gap detector still finds the one direction.
 """
 
 from __future__ import annotations
