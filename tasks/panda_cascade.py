@@ -16,7 +16,8 @@ The stack, top to bottom (joint limits throughout: hard QP bounds with
 1. ``hand``: an adaptive visual servo on a point of the hand (4 features, two fixed
    cameras), tracking a small circle. Rank 3: it should find 7 − 3 = 4 redundant
    directions by itself.
-2. ``hand2``: a second adaptive visual servo on another hand point, 0.1 m away.
+2. ``hand2``: a second adaptive visual servo on another hand point, 0.2 m away (the
+   two points sit at the ends of a crossbar on the hand).
    It acts only in the 4 directions level 1 spared; there its rank is 2 (with one
    hand point held, the other can only swing about it), so it finds its own
    redundancy within that space: 2 directions.
@@ -69,6 +70,7 @@ PARAMETERS: dict[str, Any] = {
     "gain2": 10.0,  # 1/s, level 2
     "damping": 20.0,  # px/rad
     "posture_gain": 2.0,  # 1/s
+    "bar": 0.1,  # m, the hand points sit at ±bar on a crossbar along the hand's y
     "diameter": 0.1,  # m, target circle
     "period": 5.0,  # s per turn
     "noise_px": 0.0,  # px, camera noise (std)
@@ -79,8 +81,7 @@ CHOICES = {"solver": ("pinv", "qp", "both")}
 
 HAND, HAND2, POSTURE, MONITOR = "hand", "hand2", "posture", "cascade"
 FRAME = "panda_hand_tcp"
-#: the two hand points, in the TCP frame, m (0.1 m apart along the hand's y)
-OFFSETS = ((0.0, 0.05, 0.0), (0.0, -0.05, 0.0))
+#: the two hand points are at ±``bar`` m along the TCP frame's y (a crossbar on the hand)
 #: start: the Panda's usual "ready" pose, rad
 Q0 = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
 #: posture: elbow up (joint 3 rolled to +0.3 rad puts the elbow above the shoulder-wrist
@@ -232,8 +233,9 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
 
     robot = Robot.load("panda")
     n = robot.nv
+    offsets = ((0.0, params["bar"], 0.0), (0.0, -params["bar"], 0.0))
     q0 = np.array(Q0)
-    p1, p2 = (robot.frame_position(q0, FRAME, o) for o in OFFSETS)
+    p1, p2 = (robot.frame_position(q0, FRAME, o) for o in offsets)
     # the circle starts at the first point and lies in the plane facing the cameras
     radius = 0.5 * params["diameter"]
     circle = Circle(
@@ -250,13 +252,13 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         robot,
         FRAME,
         q0,
-        offset=OFFSETS[0],
+        offset=offsets[0],
         extra_points=np.vstack([ring, ring + (p2 - p1)]),
         spread=0.1,
         baseline_deg=90.0,
     )
     cams = placement.cameras
-    feats = [ImageFeatures(cams, FramePoints(robot, FRAME, [o])) for o in OFFSETS]
+    feats = [ImageFeatures(cams, FramePoints(robot, FRAME, [o])) for o in offsets]
     prior = np.hstack([params["prior"] * np.eye(4), np.zeros((4, n - 4))])
     min_steps = round(hold / params["dt"]) + 50
 
