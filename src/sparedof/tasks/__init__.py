@@ -17,6 +17,7 @@ from sparedof.tasks.posture import Posture
 _LAZY = {
     "ModelVisualServo": "sparedof.tasks.model_servo",
     "FrameTask": "sparedof.tasks.frame",
+    "Probe": "sparedof.tasks.probe",
 }
 
 __all__ = [
@@ -26,6 +27,7 @@ __all__ = [
     "LinearTask",
     "ModelVisualServo",
     "Posture",
+    "Probe",
     "State",
     "Task",
 ]
