@@ -128,7 +128,9 @@ class Detector:
             the latch (matters for a direction latched while not small, as the
             pivot detector's can be).
         release_count: consecutive hits that release the latch.
-        track: re-estimate the latched directions at each check.
+        track: re-estimate the latched directions at each check (while the
+            estimate's gap below them is under ``track_gap``).
+        track_gap: σ_{r+1}/σ_r below which the latched directions are re-estimated.
         confirm: consecutive checks that must propose the same number of
             directions before they latch (the estimate converges abruptly: the
             first check past the threshold can still be a few degrees off).
@@ -151,6 +153,7 @@ class Detector:
         release_growth: float = 2.0,
         release_count: int = 3,
         track: bool = True,
+        track_gap: float = 0.1,
         confirm: int = 2,
         grow_confirm: int = 6,
     ) -> None:
@@ -161,6 +164,7 @@ class Detector:
         self.release_growth = _positive("release_growth", release_growth)
         self.release_count = _positive("release_count", release_count, integer=True)
         self.track = bool(track)
+        self.track_gap = _positive("track_gap", track_gap)
         self.confirm = _positive("confirm", confirm, integer=True)
         self.grow_confirm = _positive("grow_confirm", grow_confirm, integer=True)
         self.bind(0)
@@ -223,7 +227,11 @@ class Detector:
             u = self._unknown.shape[1]
             r = n - k - u  # directions the task uses
             top = sig[r - 1] if r >= 1 else 0.0
-            if self.track:  # first follow the configuration, then judge the latch
+            # First follow the configuration, then judge the latch. Only re-estimate N
+            # while the estimate shows it clearly (σ_{r+1}/σ_r < track_gap); under
+            # sensor noise the trailing vectors of a noise-floor estimate wander.
+            tracking = self.track and top > 0.0 and sig[r] < self.track_gap * top
+            if tracking:
                 T = Vt[r:].T  # trailing subspace (n, k + u)
                 if u:
                     self._N = _closest(T, self._N)
@@ -231,7 +239,8 @@ class Detector:
                 else:
                     self._N = T  # the whole trailing subspace: any basis of it will do
             # ‖Ĵ N‖₂: the largest trailing σ when N is exactly the trailing subspace
-            along = float(sig[r]) if self.track and not u else float(np.linalg.norm(J @ self._N, 2))
+            along = float(sig[r]) if tracking and not u else float(np.linalg.norm(J @ self._N, 2))
+
             # The reference σ is the larger of now and at the latch, so that kept
             # directions still converging towards zero (a redundancy about to grow)
             # do not look like a release.

@@ -20,9 +20,11 @@ With a detector (:mod:`sparedof.estimation.detectors`), :attr:`J` is the estimat
 truncated to the latched rank, Ĵ (I − N Nᵀ), and :attr:`redundant_directions` is N:
 what a task spares to the tasks below it. Directions never excited are reported as
 :attr:`unknown_directions` and are neither spared nor used (the estimate there is
-still the prior). Known limit: with camera noise of 0.5 px on the paper's arm at
-ρ = 0.8, weakly excited directions learn noise slopes and σ₁ of Ĵ grows to ~10⁴–10⁵
-px/rad (true 1.4·10³); at 0.1 px the gap detector still finds the one direction.
+still the prior). Known limit, not solved here: with camera noise on the paper's
+arm at ρ = 0.8, weakly excited directions learn noise slopes; σ₁ of Ĵ spikes to
+~10⁴–10⁵ px/rad (true 1.4·10³) at 0.1–0.5 px, and detection becomes unreliable
+(at 0.1 px: late, or released and found again at 33 ms; three directions at 10 ms).
+Noise-free, the gap detector finds the one direction within 0.5°.
 """
 
 from __future__ import annotations
