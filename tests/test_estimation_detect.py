@@ -293,3 +293,24 @@ def test_detector_object_is_not_shared_and_plain_covariance_works():
             for _ in range(400):
                 est.update(np.array([1e-3, -1e-3, 0.0, 0.0]), np.zeros(8))
         assert est.steps == 400
+
+
+def test_latched_directions_track_a_moving_null_space():
+    """J(t) = J R(t): the null direction turns by 20° over 4 s; N follows it."""
+    n0 = null_space(J_PAPER)[:, 0]
+    other = np.array([1.0, 0.0, 0.0, 0.0])  # orthogonal to n0 (its first entry is 0)
+    A = np.outer(other, n0) - np.outer(n0, other)  # generator of the turn in that plane
+
+    def R(t):
+        a = np.radians(20.0) * min(max(t - 2.0, 0.0), 4.0) / 4.0
+        return np.eye(4) + np.sin(a) * A + (1 - np.cos(a)) * (A @ A)
+
+    def plant(t):
+        return J_PAPER @ R(t)
+
+    est = JacobianEstimator(J0_PAPER, rho=0.8, detector="gap")
+    closed_loop(est, plant, 0.01, 7.0, secondary=lambda t, th: 0.2 * np.cos(2 * t) * n0)
+    truth = null_space(plant(7.0))
+    assert max_angle_deg(truth, n0[:, None]) > 19.0  # it did turn
+    assert est.rank == 3
+    assert max_angle_deg(est.redundant_directions, truth) < 2.0
