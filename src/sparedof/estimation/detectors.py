@@ -205,7 +205,9 @@ class Detector:
         self._hits = 0
         self._pending = 0
         self._quiet_until = step + self.min_steps
-        return DetectionEvent(step, "release", _readonly(self._N), self.name, self._unknown)
+        return DetectionEvent(
+            step, "release", _readonly(self._N), self.name, _readonly(self._unknown)
+        )
 
     # the check ---------------------------------------------------------------
     def observe(self, est: EstimatorView) -> DetectionEvent | None:
