@@ -31,6 +31,7 @@ on every level of every step.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -155,10 +156,16 @@ def pink_step(setup: dict[str, Any], qp_solver: str) -> Callable[[], object]:
 
 
 def main() -> None:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    notes = __doc__.split("Groups:", 1)[1] if __doc__ else ""
+    notes += (
+        f"\nLoad average (1 min) at the start: {load:.2f} on {os.cpu_count()} cores; other "
+        "work on the machine widens the IQRs, the ratios compare rows measured minutes apart."
+        "\nTargets (issue 4): Panda pinv at least 2× faster than pink+daqp (ratio ≤ 0.5); "
+        "qp with OSQP no slower than pink+OSQP (note ≤ 1)."
+    )
     bench = Bench(
-        "stack",
-        "One control step of a priority stack (pinv, qp) and pink's solve_ik",
-        notes=__doc__.split("Groups:", 1)[1] if __doc__ else "",
+        "stack", "One control step of a priority stack (pinv, qp) and pink's solve_ik", notes
     )
     # ---------------------------------------------------------- paper rig
     g = "paper rig, 2 levels (adaptive servo + posture)"

@@ -100,6 +100,7 @@ class FrameTask(Task):
         self._e6 = np.zeros(rows)
         self._J = np.zeros((self._rows.size, robot.nv))
         self._key: tuple[float, bytes] | None = None
+        self._state: State | None = None
         # a private Pinocchio Data: the task's kinematics never disturb the robot's cache
         self._model = robot.model
         self._data = robot.model.createData()
@@ -110,8 +111,11 @@ class FrameTask(Task):
         return int(self._rows.size)
 
     def _update(self, state: State) -> None:
+        if state is self._state:  # the stack passes one State to observe/error/jacobian
+            return
         key = (float(state.t), np.asarray(state.q).tobytes())
         if key == self._key:
+            self._state = state
             return
         import pinocchio as pin
 
@@ -135,6 +139,7 @@ class FrameTask(Task):
             e[3:] = pin.log3(self._R @ M.rotation.T)
         self._J = J if self._full else J[self._rows]
         self._key = key
+        self._state = state
 
     def observe(self, state: State) -> None:
         self._update(state)
