@@ -1,0 +1,48 @@
+"""Define a stack in Python from scratch: robot, cameras, an adaptive servo, a posture.
+
+The paper's experiment, built piece by piece: sparedof's 4-DoF arm, two fixed
+cameras, two points on its hand tracking a circle. The adaptive servo learns its
+Jacobian from what it sees, finds the one joint direction it does not need, and
+spares it to the posture task below (θ3 → −π/3).
+
+    python examples/01_stack_from_scratch.py          # 20 s of simulated time
+"""
+
+import os
+
+import numpy as np
+
+import sparedof as sd
+from sparedof.estimation import JacobianEstimator
+from sparedof.features import ImageTarget
+from sparedof.sim import FeatureSensor
+from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
+
+duration = float(os.environ.get("SPAREDOF_EXAMPLE_DURATION", "20"))  # s
+
+robot = sd.Robot.load("arm4dof")  # robots/arm4dof/arm4dof.urdf
+q0 = np.array([0.0, -0.918, np.pi / 6, 1.553])  # rad
+cams = sd.StereoRig.looking_at((0.6, -0.05, 0.55), eyes=[(1.6, 0.1, 0.65), (1.6, -0.2, 0.65)])
+points = sd.FramePoints(robot, ["point1", "point2"])  # the hand's crossbar
+features = sd.ImageFeatures(cams, points)  # 2 cameras x 2 points x (u, v) = 8 px values
+
+# the target: the points carried along a 0.1 m circle, 5 s a turn, seen by the cameras
+tip = robot.frame_position(q0, "tool")
+circle = sd.Circle(tip - (0.0, 0.05, 0.0), diameter=0.1, period=5.0, cycles=10)
+target = ImageTarget(cams, points.positions(q0), circle)
+
+# the servo sees (Δθ, Δx) only: FeatureSensor is the simulated camera
+estimator = JacobianEstimator(100 * np.vstack([np.eye(4), np.eye(4)]), rho=0.8, detector="gap")
+servo = AdaptiveVisualServo(FeatureSensor(features), target, estimator, gain=10.0, damping=20.0)
+posture = Posture(robot, {"joint3": -np.pi / 3}, gain=1.0)
+stack = sd.Stack([servo, posture], limits=[JointLimits(robot)], solver="pinv")
+
+log = sd.Simulation(robot, stack, dt=0.033, q0=q0).run(duration, progress=False)
+
+for d in log.detections:
+    print(f"{d.task}: {d.kind} {d.directions.shape[1]} direction(s) at t = {d.t:.2f} s")
+    if d.kind == "detect":
+        print("   direction:", np.round(d.directions[:, 0], 3))
+err = np.linalg.norm(log.tasks["servo"]["error"], axis=1)
+print(f"image error: {err[0]:.1f} px at start, {err[-1]:.1f} px at the end")
+print(f"theta3: {log.q[0, 2]:+.3f} rad -> {log.q[-1, 2]:+.3f} rad (goal {-np.pi / 3:+.3f})")

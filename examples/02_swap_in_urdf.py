@@ -1,0 +1,67 @@
+"""Swap in your own URDF: the same adaptive servo and posture, on any serial robot.
+
+    python examples/02_swap_in_urdf.py [URDF] [TOOL_FRAME]   # default: robots/prismatic5
+
+Cameras are placed automatically around the tool; a probe first excites every
+joint direction (a 4-row prior cannot, and unknown is not redundant); then the
+servo tracks a small circle and finds n − 3 redundant directions by itself.
+The ready-made version is ``sparedof run tasks/urdf_swap.py --param urdf=...``.
+"""
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import sparedof as sd
+from sparedof.estimation import JacobianEstimator
+from sparedof.features import ImageTarget
+from sparedof.placement import place_stereo
+from sparedof.sim import FeatureSensor, Switchable, TaskSwitch, true_null_space
+from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture, Probe
+
+here = Path(__file__).resolve().parent.parent
+urdf = sys.argv[1] if len(sys.argv) > 1 else here / "robots/prismatic5/prismatic5.urdf"
+tool = sys.argv[2] if len(sys.argv) > 2 else "tool"
+duration = float(os.environ.get("SPAREDOF_EXAMPLE_DURATION", "10"))  # s
+
+robot = sd.Robot.from_urdf(urdf)  # revolute, prismatic, continuous; fixed joints between
+n, dt, probe_s = robot.nv, 0.02, 1.0
+q0 = np.clip([0.0, 0.15, -0.3, 0.1, 0.6] if n == 5 else robot.q_neutral, robot.q_min, robot.q_max)
+p0 = robot.frame_position(q0, tool)
+circle = sd.Circle(p0 - (0, 0.025, 0), diameter=0.05, period=5.0, cycles=100)
+ring = circle.sample(48)
+cams = place_stereo(robot, tool, q0, extra_points=ring, baseline_deg=90.0).cameras
+features = sd.ImageFeatures(cams, sd.FramePoints(robot, tool))
+
+prior = np.hstack([1000 * np.eye(4), np.zeros((4, n - 4))])  # px/rad, drives 4 directions only
+est = JacobianEstimator(
+    prior,
+    rho=0.8,
+    P0=1e4 * np.eye(n),
+    detector="gap",
+    gap=0.1,
+    d_max=1e7,
+    release_ratio=1.0,
+    min_steps=round(probe_s / dt) + 50,
+)
+target = ImageTarget(cams, [p0], lambda t: circle(max(0.0, t - probe_s)))
+servo = AdaptiveVisualServo(FeatureSensor(features), target, est, gain=10.0, name="servo")
+posture = Posture(robot, q0, gain=1.0)
+probe = Probe(est, amplitude=0.3, frequency=3.0, directions="all", duration=probe_s)
+stack = sd.Stack(
+    [probe, Switchable(servo, on=False), Switchable(posture, on=False)], limits=[JointLimits(robot)]
+)
+events = [TaskSwitch(probe_s, "servo"), TaskSwitch(probe_s, "posture")]
+log = sd.Simulation(robot, stack, dt=dt, q0=q0, events=events).run(duration, progress=False)
+
+N = est.redundant_directions
+truth = true_null_space(features.jacobian(log.q[-1]))
+cos = np.linalg.svd(N.T @ truth, compute_uv=False) if N.shape[1] == truth.shape[1] else [0.0]
+print(f"{robot.name}: {n} joints {robot.joint_names}")
+print(
+    f"found {N.shape[1]} redundant directions (n - 3 = {n - 3}), at t = "
+    f"{[round(d.t, 2) for d in log.detections if d.kind == 'detect']} s"
+)
+print(f"angle to Pinocchio's null space: {np.degrees(np.arccos(min(1.0, min(cos)))):.2f} deg")
