@@ -86,6 +86,9 @@ def robustness_notes(steps: int = 40_000) -> str:
 
 
 def step_rows(bench: Bench) -> None:
+    warm = _stepper(JacobianEstimator(np.ones((8, 4))), np.ones((8, 4)))
+    for _ in range(20_000):  # warm the interpreter and the CPU before the first row
+        warm()
     for n in (4, 7, 14, 28, 56):
         J = rank_deficient_plant(8, n, min(8, n), seed=n)
         J0 = 100.0 * np.eye(8, n)
@@ -159,7 +162,7 @@ def windup_row(bench: Bench) -> str:
     wall = time.perf_counter() - t0
     note = (
         f"finite: {rep.all_finite}; accepted {rep.accepted}; max d {rep.d_max:.3g}; "
-        f"min d {rep.min_d:.3g}; max |U| {rep.u_max:.3g}; rich-phase error ≤ "
+        f"min d {rep.min_d:.3g}; max abs U {rep.u_max:.3g}; rich-phase error ≤ "
         f"{max(rep.rich_errors):.2e}; subspace error ≤ {max(rep.subspace_errors):.2e}; "
         f"rest accepted {rep.rest_accepted}; rank {est.rank}"
     )
