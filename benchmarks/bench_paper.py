@@ -9,6 +9,7 @@ summary and playback page). Target: well under 10 s for the whole command.
 
 from __future__ import annotations
 
+import resource
 import statistics
 import subprocess
 import sys
@@ -36,8 +37,12 @@ def _timed(fn, repeat: int) -> tuple[float, float, float]:
     return statistics.median(samples), q[0], q[2]
 
 
+_CPU: list[float] = []  # CPU time (user + sys) of each command run, s
+
+
 def _paper_command() -> float:
     with tempfile.TemporaryDirectory() as out:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(
             [sys.executable, "-m", "sparedof.cli", "paper", "--out", out],
@@ -45,7 +50,10 @@ def _paper_command() -> float:
             check=True,
             stdout=subprocess.DEVNULL,
         )
-        return time.perf_counter() - t0
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        _CPU.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
+        return wall
 
 
 def main() -> None:
@@ -85,7 +93,10 @@ def main() -> None:
         q3,
         group="command",
         baseline=True,
-        note="imports, 2 runs, 3 figures, logs, summary, playback page",
+        note=(
+            "imports, 2 runs, 3 figures, logs, summary, playback page; CPU (user + sys) "
+            f"median {statistics.median(_CPU):.2f} s, so the wall time grows with the load"
+        ),
     )
     bench.write()
 
