@@ -341,7 +341,10 @@ class GapDetector(Detector):
     """Singular-value gap of the estimate Ĵ, gated by excitation.
 
     Args:
-        gap: latch rank r when σ_{r+1}/σ_r < gap (σ of Ĵ, descending).
+        gap: latch rank r when σ_{r+1}/σ_r < gap (σ of Ĵ, descending). 0.02, not
+            ERRATA's 0.05: the paper's arm has σ₃/σ₂ ≈ 0.07 (82 vs 1165 px/rad), and
+            a transient underestimate of σ₃ crossed 0.05; a converged null direction
+            falls to ~1e-4 of σ_r noise-free.
         trigger_ratio: if set, wait until the pivots' max d / min d exceeds it
             once (the pivot trigger of ERRATA.md) before looking at the gap.
         **kwargs: see :class:`Detector`.
