@@ -30,8 +30,11 @@ on every level of every step.
 
 from __future__ import annotations
 
+import gc
 import math
 import os
+import statistics
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -57,6 +60,38 @@ def _loop(stack: Stack, q0: np.ndarray, dt: float = DT) -> Callable[[], object]:
         return v
 
     return step
+
+
+def _quartiles(samples: list[float]) -> tuple[float, float, float]:
+    q = statistics.quantiles(samples, n=4)
+    return statistics.median(samples), q[0], q[2]
+
+
+def _interleaved(
+    fns: dict[str, Callable[[], object]], rounds: int = 31, budget_s: float = 0.01
+) -> dict[str, list[float]]:
+    """Time per call of each function, measured in alternating rounds (same load for all)."""
+    numbers = {}
+    for label, fn in fns.items():
+        for _ in range(20):  # warm up: imports, first setups, estimator transients
+            fn()
+        t0 = time.perf_counter()
+        fn()
+        numbers[label] = max(1, int(budget_s / max(time.perf_counter() - t0, 1e-7)))
+    out: dict[str, list[float]] = {label: [] for label in fns}
+    gc.disable()
+    try:
+        for _ in range(rounds):
+            for label, fn in fns.items():
+                t0 = time.perf_counter()
+                for _ in range(numbers[label]):
+                    fn()
+                out[label].append((time.perf_counter() - t0) / numbers[label])
+    finally:
+        gc.enable()
+    for label, times in out.items():
+        print(f"[stack] {label}: {statistics.median(times) * 1e6:.1f} µs", flush=True)
+    return out
 
 
 # ------------------------------------------------------------------- paper
@@ -159,8 +194,9 @@ def main() -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     notes = __doc__.split("Groups:", 1)[1] if __doc__ else ""
     notes += (
-        f"\nLoad average (1 min) at the start: {load:.2f} on {os.cpu_count()} cores; other "
-        "work on the machine widens the IQRs, the ratios compare rows measured minutes apart."
+        f"\nLoad average (1 min) at the start: {load:.2f} on {os.cpu_count()} cores. The Panda "
+        "rows are measured in 31 interleaved rounds (every row, then again), and the notes "
+        "give the median of the per-round ratios to pink, which the machine's load cancels."
         "\nTargets (issue 4): Panda pinv at least 2× faster than pink+daqp (ratio ≤ 0.5); "
         "qp with OSQP no slower than pink+OSQP (note ≤ 1)."
     )
@@ -201,18 +237,23 @@ def main() -> None:
             ),
             (kind, build, "qp daqp forced", {"qp_solver": "daqp", "qp_shortcut": False}),
         ]
+    pinks = {"daqp": pink_step(setup, "daqp"), "osqp": pink_step(setup, "osqp")}
     for kind in ("model", "adaptive"):
-        # pink is re-measured next to each group, so that both see the same machine load
         g = f"Panda, 3 levels, {kind}"
-        bench.time("pink solve_ik + daqp", pink_step(setup, "daqp"), group=g, baseline=True)
-        pink_osqp = bench.time("pink solve_ik + osqp", pink_step(setup, "osqp"), group=g)
+        fns = {"pink solve_ik + daqp": pinks["daqp"], "pink solve_ik + osqp": pinks["osqp"]}
         for k2, build, label, kw in rows:
-            if k2 != kind:
-                continue
-            solver = "pinv" if label == "pinv" else "qp"
-            stack = build(setup, solver, **kw)
-            row = bench.time(label, _loop(stack, setup["q0"]), group=g)
-            row.note = f"{row.median_s / pink_osqp.median_s:.2f}× pink+osqp"
+            if k2 == kind:
+                solver = "pinv" if label == "pinv" else "qp"
+                fns[label] = _loop(build(setup, solver, **kw), setup["q0"])
+        samples = _interleaved(fns)
+        ref = {"daqp": samples["pink solve_ik + daqp"], "osqp": samples["pink solve_ik + osqp"]}
+        for i, (label, times) in enumerate(samples.items()):
+            med, q1, q3 = _quartiles(times)
+            # ratios paired round by round: both rows saw the same machine load
+            r_d = statistics.median(t / b for t, b in zip(times, ref["daqp"], strict=True))
+            r_o = statistics.median(t / b for t, b in zip(times, ref["osqp"], strict=True))
+            note = "" if i == 0 else f"paired: {r_d:.2f}× pink+daqp, {r_o:.2f}× pink+osqp"
+            bench.add(label, med, q1, q3, group=g, baseline=i == 0, note=note)
     bench.write()
 
 

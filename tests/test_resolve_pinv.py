@@ -240,3 +240,23 @@ def test_a_repeated_state_is_observed_once(rng):
     stack.solve(State(0.5, np.zeros(3)), 0.01)
     stack.solve(State(0.6, np.zeros(3)), 0.01)
     assert calls == [0.5, 0.6]
+
+
+def test_bad_state_changes_no_task(rng):
+    from sparedof.errors import NonFiniteError
+
+    calls = []
+
+    class Counting(LinearTask):
+        def observe(self, state):
+            calls.append(state.t)
+
+    stack = Stack([Counting(np.eye(3), [1.0, 0.0, 0.0], name="c"), Posture(3, {0: 1.0})])
+    stack.solve(State(0.0, np.zeros(3)), 0.01)
+    with pytest.raises(ShapeError):
+        stack.solve(State(0.1, np.zeros(4)), 0.01)
+    with pytest.raises(NonFiniteError):
+        stack.solve(State(0.1, np.array([0.0, np.nan, 0.0])), 0.01)
+    with pytest.raises(ShapeError):
+        stack.solve(State(0.1, [0.0, 0.0, 0.0]), 0.01)  # type: ignore[arg-type]
+    assert calls == [0.0]

@@ -232,6 +232,12 @@ class Stack:
         self._avoid = (
             Level([lim.avoidance for lim in self.limits], name="limits") if self.limits else None
         )
+        # joint count: from the limits, else fixed by the first state seen
+        self._n = self.limits[0].n if self.limits else 0
+        self._pinv_levels = list(self.levels)
+        if self._avoid is not None:
+            at = len(self.levels) if avoidance_level is None else avoidance_level
+            self._pinv_levels.insert(at, self._avoid)
         self.report: list[LevelReport] = []
         self.saturation = 1.0
         self._last: tuple[float, bytes] | None = None
@@ -254,9 +260,12 @@ class Stack:
     # ----------------------------------------------------------------- solve
     def observe(self, state: State) -> None:
         """Let every task observe ``state`` once (a repeated state is not observed twice)."""
-        q = np.asarray(state.q, dtype=float)
-        if q.ndim != 1:
-            raise ShapeError("state.q", "(n,)", q.shape)
+        q = state.q
+        # validate before any task observes: bad input changes no estimator
+        if not isinstance(q, np.ndarray) or q.ndim != 1 or (self._n and q.shape[0] != self._n):
+            raise ShapeError("state.q", f"({self._n or 'n'},)", np.shape(q))
+        if not math.isfinite(q.sum()) or not math.isfinite(state.t):
+            raise NonFiniteError(f"state holds non-finite values: t = {state.t}, q = {q.tolist()}")
         key = (float(state.t), q.tobytes())
         if key == self._last:
             return
@@ -264,6 +273,7 @@ class Stack:
             for t in lv.tasks:
                 t.observe(state)
         self._last = key
+        self._n = q.shape[0]
 
     def _bounds(self, q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
         if not self.limits:
@@ -325,10 +335,7 @@ class Stack:
         v = np.zeros(n)
         Z: np.ndarray | None = None  # None stands for the identity
         report = []
-        levels = self.levels
-        if self._avoid is not None:
-            at = len(levels) if self.avoidance_level is None else self.avoidance_level
-            levels = [*levels[:at], self._avoid, *levels[at:]]
+        levels = self._pinv_levels
         for level in levels:
             r_free = n if Z is None else Z.shape[1]
             if r_free == 0:
