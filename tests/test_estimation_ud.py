@@ -31,7 +31,7 @@ def rel(a, b):
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=40, deadline=None)
 @given(
     n=st.integers(1, 16),
     m=st.integers(1, 9),
@@ -57,10 +57,11 @@ def test_ud_equals_plain_and_exact_least_squares(n, m, seed, rho, steps):
         for est in (plain, ud_list, ud_np):
             before = est.J.copy()
             assert est.update(h, x)
-            # recover K from the J update: ΔJ = e Kᵀ
-            e = x - before @ h
-            K = (est.J - before).T @ e / (e @ e)
-            assert rel(K, gain) < 1e-9
+            assert rel(est.gain, gain) < 1e-9
+            # and eq. (4) used it: ΔJ = (Δx − Ĵ Δθ) Kᵀ
+            np.testing.assert_allclose(
+                est.J, before + np.outer(x - before @ h, est.gain), rtol=1e-12, atol=1e-9
+            )
     J_ref, P_ref = exact_wls(J0, P0, rho, hs, xs)
     for est in (plain, ud_list, ud_np):
         assert rel(est.P, plain.P) < 1e-9

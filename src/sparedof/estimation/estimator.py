@@ -164,6 +164,7 @@ class JacobianEstimator:
         self._N = np.zeros((n, 0))
         self._events: list[DetectionEvent] = []
         self._steps = 0
+        self._K = np.zeros(n)
         self._cache: dict[str, np.ndarray] = {}
 
     # ---------------------------------------------------------------- update
@@ -208,6 +209,7 @@ class JacobianEstimator:
             )
         else:
             K = bierman_update_array(self._Um, self._dm, h, self._rho, self._d_max, self._work)
+        self._K = K
         J = self._J
         e = self._e
         np.dot(J, h, out=e)
@@ -271,6 +273,11 @@ class JacobianEstimator:
         """(n,) pivots of P = U diag(d) Uᵀ, rad⁻² ("ud" only)."""
         self._need_ud("d")
         return _ro(self._pivots())
+
+    @property
+    def gain(self) -> np.ndarray:
+        """(n,) gain K of the last accepted update, rad⁻¹ (zeros before the first)."""
+        return _ro(np.array(self._K))
 
     @property
     def information_pivots(self) -> np.ndarray:
