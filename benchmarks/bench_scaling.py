@@ -1,0 +1,134 @@
+"""How one full adaptive control step grows with the number of joints: 7 to 56.
+
+    python -m benchmarks.bench_scaling            # from the repo root
+
+The stack is the URDF swap-in's (``tasks/urdf_swap.py``) on the generated chains
+``robots/chains/chain{7,14,28,56}.urdf``: the probe level (finished, so it takes no
+room), an AdaptiveVisualServo on the tool point (4 features seen by two cameras,
+4×n UD estimator with the gap detector), a Posture on all n joints in the detected
+null space, and JointLimits (avoidance and saturation in pinv; hard bounds in qp).
+
+A step is everything a controller does per sample, timed in closed loop
+(q ← q + dt·v): the servo measures its features (the simulated camera: Pinocchio
+forward kinematics and a projection), updates its estimator (and, every 5th step,
+runs the detector's SVD), then the stack resolves. Before timing, each chain runs
+through its probe and until its redundancy is detected, so the steps timed are those
+of steady operation (n − 3 directions latched, the posture acting).
+
+Two stacks are timed on the same warmed-up tasks: **servo + posture + limits** (the
+swap-in stack in steady state) and **servo + limits** (the adaptive step alone). The
+probe level is left out of the timed stacks: once finished it commands nothing, but
+``Stack`` replaces the identity by a rotated full basis after a rank-0 level, which
+makes every level below pay for a dense Z (reported to the stack's owner).
+
+BLAS runs single-threaded (``OPENBLAS_NUM_THREADS=1``, set before numpy loads): on
+this 2-core machine a threaded 56×56 eigh takes ~5 ms under load against ~0.3 ms on
+one thread. The ratio column is against the 7-joint chain of the same group.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # small matrices: threads only cost
+
+from collections.abc import Callable  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from benchmarks.harness import Bench  # noqa: E402
+from sparedof.resolve import Stack  # noqa: E402
+from sparedof.scenario import load_scenario  # noqa: E402
+from sparedof.tasks import State  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SIZES = (7, 14, 28, 56)
+
+
+def _loop(stack: Any, robot: Any, box: dict[str, Any], dt: float) -> Callable[[], object]:
+    """One closed-loop control step per call, continuing from ``box`` (q, k)."""
+
+    def step() -> object:
+        k = box["k"]
+        v = stack.solve(State(k * dt, box["q"]), dt)
+        box["q"] = box["q"] + dt * np.clip(v, -robot.v_max, robot.v_max)
+        box["k"] = k + 1
+        return v
+
+    return step
+
+
+def _warm_stack(n: int, solver: str) -> tuple[Any, Callable[[], object]]:
+    """The swap-in stack on chain<n>, run past its detection; returns (stack, step)."""
+    swap = load_scenario(ROOT / "tasks" / "urdf_swap.py")
+    params = {"urdf": str(ROOT / f"robots/chains/chain{n}.urdf"), "tool_frame": "tool"}
+    (run,) = swap.build({**params, "solver": solver}).runs
+    sim = run.simulation
+    stack, dt, robot = sim.stack, sim.dt, sim.robot
+    box: dict[str, Any] = {"q": sim.q0.copy(), "k": 0}
+    on = {e.task: e.t for e in sim.events}
+
+    def step() -> object:
+        k = box["k"]
+        t = k * dt
+        for task in stack.tasks:  # the scenario's TaskSwitch events, applied by hand
+            if task.name in on and t >= on[task.name] - 1e-9 and hasattr(task, "set_active"):
+                task.set_active(True)
+        v = stack.solve(State(t, box["q"]), dt)
+        box["q"] = box["q"] + dt * np.clip(v, -robot.v_max, robot.v_max)
+        box["k"] = k + 1
+        return v
+
+    servo = stack.task("servo")
+    warm = int((max(on.values()) + 3.0) / dt)
+    for _ in range(warm):
+        step()
+    k = servo.estimator.redundant_directions.shape[1]
+    print(f"chain{n} {solver}: {k} redundant directions latched after {warm} warm-up steps")
+    stack.box = box  # type: ignore[attr-defined]  # the warm state, for the timed stacks
+    return stack, step
+
+
+def _steady(n: int, solver: str) -> dict[str, Callable[[], object]]:
+    """Closed-loop steps of the two timed stacks, built on the warmed-up tasks."""
+    stack, _ = _warm_stack(n, solver)
+    servo = stack.task("servo").inner
+    posture = stack.task("posture").inner
+    robot = servo.sensor.features.robot
+    dt = 0.02
+    out = {}
+    for label, levels in (
+        ("servo + posture + limits", [servo, posture]),
+        ("servo + limits", [servo]),
+    ):
+        timed = Stack(levels, limits=stack.limits, solver=solver, qp_solver=stack.qp_solver)
+        out[label] = _loop(timed, robot, stack.box, dt)
+    return out
+
+
+def main() -> None:
+    bench = Bench(
+        "scaling",
+        "One full adaptive control step vs number of joints (generated chains)",
+        notes=(__doc__ or "").split("\n\n", 2)[2].strip(),
+    )
+    for solver in ("pinv", "qp"):
+        steps = {n: _steady(n, solver) for n in SIZES}
+        for label in ("servo + posture + limits", "servo + limits"):
+            for n in SIZES:
+                bench.time(
+                    f"chain{n}, {label}",
+                    steps[n][label],
+                    group=f"{solver}, {label}",
+                    baseline=n == SIZES[0],
+                    repeat=15,
+                    note=f"n = {n}",
+                )
+    bench.write()
+
+
+if __name__ == "__main__":
+    main()
