@@ -29,6 +29,10 @@ Two choices the paper leaves open, measured on this rig (see docs/summary.md):
   ``--param probe=0`` turns it off.
 
     sparedof run tasks/paper_4dof.py --param case=2 --param detector=pivot --param dt=0.01
+    sparedof run tasks/paper_4dof.py --param fault_joint=joint2 --param fault_at=15
+
+A joint fault (``fault_joint``) brakes (or unpowers) that joint from ``fault_at`` on:
+the plant ignores its command, and the estimator has to notice by itself.
 """
 
 from __future__ import annotations
@@ -65,6 +69,9 @@ PARAMETERS: dict[str, Any] = {
     "noise_px": 0.0,  # px, camera noise (std)
     "quantize_px": 0.0,  # px, pixel grid (0: none)
     "seed": 0,
+    "fault_joint": "",  # a joint to fail during the run ("": none), e.g. joint4
+    "fault_at": 25.0,  # s
+    "fault_mode": "lock",  # "lock" (braked) or "free" (unpowered, at rest)
 }
 
 CHOICES = {
@@ -72,6 +79,8 @@ CHOICES = {
     "detector": ("gap", "pivot"),
     "covariance": ("ud", "plain"),
     "solver": ("pinv", "qp"),
+    "fault_joint": ("", "joint1", "joint2", "joint3", "joint4"),
+    "fault_mode": ("lock", "free"),
 }
 
 SERVO = "servo"
@@ -124,7 +133,7 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import paper_rig
     from sparedof.resolve import Stack
-    from sparedof.sim import FeatureSensor, Simulation
+    from sparedof.sim import FeatureSensor, JointFault, Simulation
     from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
 
     rig = paper_rig()
@@ -167,6 +176,11 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         stack,
         dt=params["dt"],
         q0=rig.q0,
+        events=(
+            [JointFault(params["fault_at"], params["fault_joint"], params["fault_mode"])]
+            if params["fault_joint"]
+            else []
+        ),
         meta={"name": name, "path": path, "case": 2 if detect else 1},
     )
     return Run(

@@ -95,3 +95,16 @@ def test_case2_null_space_ends_near_the_truth(
     N = np.asarray(log.meta["final"]["servo"]["redundant_directions"])
     rel = np.linalg.norm(J @ N) / np.linalg.svd(J, compute_uv=False)[2]
     assert rel < math.sin(math.radians(5.0)) * 2  # |J n| small against σ3
+
+
+def test_a_joint_fault_from_the_command_line_parameters() -> None:
+    sf = load_scenario(find_task_file("paper_4dof.py"))
+    params = {"case": "2", "duration": "2.0", "fault_joint": "joint2", "fault_at": "1.0"}
+    (run,) = sf.build(params).runs
+    log = run.execute(progress=False)
+    k = round(1.0 / 0.033) + 1
+    assert np.all(log.q[k:, 1] == log.q[k, 1])  # braked from the fault on
+    assert not np.all(log.q[:k, 1] == log.q[0, 1])  # it moved before
+    assert log.meta["events"] == [
+        {"type": "JointFault", "t": 1.0, "joint": "joint2", "mode": "lock", "velocity": 0.0}
+    ]
