@@ -156,8 +156,10 @@ def detection_figure(logs: Mapping[str, Log], path: Path) -> Path:
                     fontsize=7,
                     transform=bottom.transAxes,
                 )
-            bottom.set_ylim(bottom=floor / 2)
-            bottom.legend(loc="center right", fontsize=7, ncol=2)
+            # headroom above σ1 for the legend, so it hides no curve
+            top_s = float(np.nanmax(sigma)) if np.isfinite(sigma).any() else 1.0
+            bottom.set_ylim(floor / 2, max(top_s, floor) * 30.0)
+            bottom.legend(loc="upper right", fontsize=7, ncol=4)
         bottom.set_title("singular values of the estimate Ĵ", fontsize=9)
         bottom.set_ylabel("σ_j (px/rad)")
         bottom.set_xlabel("time t (s)")
@@ -166,6 +168,7 @@ def detection_figure(logs: Mapping[str, Log], path: Path) -> Path:
             _draw_detections(ax, log, task, color if name != "case2" else "k", label=ax is top)
         if _detect_times(log, task):
             top.legend(loc="upper right", fontsize=7, ncol=2)
+    fig.suptitle("What the detector sees: pivots of the UD covariance and σ of Ĵ", fontsize=11)
     return _save(fig, path)
 
 
