@@ -254,7 +254,44 @@ def main() -> None:
             r_o = statistics.median(t / b for t, b in zip(times, ref["osqp"], strict=True))
             note = "" if i == 0 else f"paired: {r_d:.2f}× pink+daqp, {r_o:.2f}× pink+osqp"
             bench.add(label, med, q1, q3, group=g, baseline=i == 0, note=note)
+    _breakdown(bench, setup)
     bench.write()
+
+
+def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 2000) -> None:
+    """Where the adaptive Panda pinv step goes: camera, target, estimator, resolution."""
+    stack = panda_adaptive_stack(setup, "pinv")
+    servo = stack.levels[0].tasks[0]
+    sensor, target = servo._sensor, servo._target
+    q = setup["q0"].copy()
+    parts: dict[str, list[float]] = {
+        "sensor (features.value, Pinocchio)": [],
+        "target (ImageTarget)": [],
+        "estimator update and servo bookkeeping": [],
+        "stack resolution (pinv, 3 levels)": [],
+    }
+    keys = list(parts)
+    for k in range(steps):
+        state = State(k * DT, q)
+        t0 = time.perf_counter()
+        x = sensor(state)
+        t1 = time.perf_counter()
+        target(state.t)
+        t2 = time.perf_counter()
+        stack.observe(state)  # the servo measures again, then updates its estimator
+        t3 = time.perf_counter()
+        v = stack._solve_pinv(state)
+        t4 = time.perf_counter()
+        rest = (t3 - t2) - (t1 - t0) - (t2 - t1)
+        for key, dt_ in zip(keys, (t1 - t0, t2 - t1, rest, t4 - t3), strict=True):
+            parts[key].append(dt_)
+        q = q + DT * v
+        del x
+    g = "Panda adaptive pinv step, parts"
+    for key, times in parts.items():
+        med, q1, q3 = _quartiles(times[100:])
+        note = "observe − sensor − target" if key.startswith("estimator") else ""
+        bench.add(key, med, q1, q3, group=g, note=note)
 
 
 if __name__ == "__main__":
