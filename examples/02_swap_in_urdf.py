@@ -44,6 +44,7 @@ est = JacobianEstimator(
     gap=0.1,
     d_max=1e7,
     release_ratio=1.0,
+    track_gap=0.3,
     min_steps=round(probe_s / dt) + 50,
 )
 target = ImageTarget(cams, [p0], lambda t: circle(max(0.0, t - probe_s)))

@@ -65,11 +65,13 @@ PARAMETERS: dict[str, Any] = {
     "d_max": 1e7,  # rad⁻², clamp of the UD pivots
     "gap": 0.05,  # gap detector threshold σ_{r+1}/σ_r
     "release_ratio": 1.0,  # detector release threshold (see estimation.detectors)
+    "track_gap": 0.3,  # re-estimate the latched directions while σ_{r+1}/σ_r < this
     "intersect_deg": 10.0,  # deg, tolerance of span(Z1) ∩ span(N2) (see _cascade_stack)
     "gain": 10.0,  # 1/s, level 1
     "gain2": 10.0,  # 1/s, level 2
     "damping": 20.0,  # px/rad
     "posture_gain": 2.0,  # 1/s
+    "dither": 0.1,  # rad/s, persistent excitation beside the posture (0: none)
     "bar": 0.1,  # m, the hand points sit at ±bar on a crossbar along the hand's y
     "diameter": 0.1,  # m, target circle
     "period": 5.0,  # s per turn
@@ -225,6 +227,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
     from sparedof.placement import place_stereo
+    from sparedof.resolve import Level
     from sparedof.robot import Robot
     from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
     from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
@@ -271,6 +274,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
             d_max=params["d_max"],
             gap=params["gap"],
             release_ratio=params["release_ratio"],
+            track_gap=params["track_gap"],
             min_steps=min_steps,
         )
 
@@ -291,7 +295,21 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         )
     posture = Posture(robot, np.array(POSTURE_GOAL), gain=params["posture_gain"], name=POSTURE)
     recorder = CascadeRecorder(n, [(HAND, feats[0]), (HAND2, feats[1]), (POSTURE, None)])
-    levels: list[Task] = [Switchable(t, on=not params["probe"]) for t in (*servos, posture)]
+    levels: list[Any] = [Switchable(t, on=not params["probe"]) for t in (*servos, posture)]
+    if params["dither"] > 0:
+        # persistent excitation in what is left: the posture's level also asks for a
+        # small multisine, so the estimators keep seeing that motion along their null
+        # spaces does nothing (without it P winds up there and the estimates drift)
+        dither = Probe(
+            servos[0].estimator,
+            amplitude=params["dither"],
+            frequency=params["probe_frequency"],
+            directions="all",
+            threshold=1e12,
+            seed=params["seed"] + 1,
+            name="dither",
+        )
+        levels[-1] = Level([levels[-1], Switchable(dither, on=not params["probe"])], name=POSTURE)
     events = []
     if params["probe"]:
         probe = Probe(
@@ -304,7 +322,8 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
             seed=params["seed"],
         )
         levels.insert(0, probe)
-        events = [TaskSwitch(hold, name) for name in (HAND, HAND2, POSTURE)]
+        names = (HAND, HAND2, POSTURE) + (("dither",) if params["dither"] > 0 else ())
+        events = [TaskSwitch(hold, name) for name in names]
     stack = _cascade_stack(
         [*levels, recorder],
         params["intersect_deg"],

@@ -58,9 +58,11 @@ PARAMETERS: dict[str, Any] = {
     "prior": 1000.0,  # px/rad, Ĵ(0) = prior · [I₄ 0]
     "rho": 0.8,
     "gap": 0.1,  # gap detector threshold σ_{r+1}/σ_r
+    "track_gap": 0.3,  # re-estimate the latched directions while σ_{r+1}/σ_r < this
     "gain": 10.0,  # 1/s
     "damping": 20.0,  # px/rad
     "posture_gain": 1.0,  # 1/s
+    "dither": 0.1,  # rad/s | m/s, persistent excitation beside the posture (0: none)
     "diameter": 0.05,  # m, the target circle
     "period": 5.0,  # s per turn
     "noise_px": 0.0,
@@ -159,7 +161,7 @@ def build(params: dict[str, Any]) -> Scenario:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
     from sparedof.placement import place_stereo
-    from sparedof.resolve import Stack
+    from sparedof.resolve import Level, Stack
     from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
     from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
     from sparedof.tasks.probe import Probe
@@ -208,6 +210,7 @@ def build(params: dict[str, Any]) -> Scenario:
         gap=params["gap"],
         d_max=1e7,
         release_ratio=1.0,
+        track_gap=params["track_gap"],
         min_steps=round(hold / dt) + 50,
     )
     servo = AdaptiveVisualServo(
@@ -228,8 +231,23 @@ def build(params: dict[str, Any]) -> Scenario:
         threshold=1e9,
         seed=params["seed"],
     )
+    lowest: Any = Switchable(posture, on=False)
+    if params["dither"] > 0:
+        # persistent excitation in what the servo spares: the posture's level also asks
+        # for a small multisine, so the estimator keeps seeing that motion along N does
+        # nothing (without it P winds up there and the estimate of N drifts)
+        dither = Probe(
+            estimator,
+            amplitude=params["dither"],
+            frequency=params["probe_frequency"],
+            directions="all",
+            threshold=1e12,
+            seed=params["seed"] + 1,
+            name="dither",
+        )
+        lowest = Level([lowest, Switchable(dither, on=False)], name="posture+dither")
     stack = Stack(
-        [probe, Switchable(servo, on=False), Switchable(posture, on=False)],
+        [probe, Switchable(servo, on=False), lowest],
         limits=[JointLimits(robot)],
         solver=params["solver"],
     )
@@ -238,7 +256,8 @@ def build(params: dict[str, Any]) -> Scenario:
         stack,
         dt=dt,
         q0=q0,
-        events=[TaskSwitch(hold, SERVO), TaskSwitch(hold, POSTURE)],
+        events=[TaskSwitch(hold, SERVO), TaskSwitch(hold, POSTURE)]
+        + ([TaskSwitch(hold, "dither")] if params["dither"] > 0 else []),
         meta={
             "name": robot.name,
             "path": np.vstack([ring, ring[:1]]),

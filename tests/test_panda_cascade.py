@@ -46,7 +46,7 @@ def test_cascade_of_dimensions(cascade, logs, solver: str) -> None:
     assert hand["releases"] == 0
     # level 2 acts in those 4 and finds its own 2 within them
     assert (hand2["given"], hand2["count"], hand2["true_count"]) == (4, 2, 2)
-    assert hand2["angle_deg"] < 15.0
+    assert hand2["angle_deg"] < 5.0
     assert posture["given"] == 2 and posture["count"] == 0
 
 

@@ -1,7 +1,7 @@
 """URDF swap-in: the same scenario file, no code change, on four robots; clear errors.
 
 Shortened runs (7 s of simulated time: probe, detection, a turn of the circle).
-Each must find n − 3 redundant directions, close to Pinocchio's null space.
+Each must find n − 3 redundant directions, within 5° of Pinocchio's null space.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def test_finds_n_minus_3_directions(swap, case: str) -> None:
     red = summary["redundancy"]
     assert red["true_count"] == n - 3
     assert red["count"] == n - 3, red
-    assert red["null_angle_deg"] < 15.0
+    assert red["null_angle_deg"] < 5.0
     # the servo tracks: RMS error after detection well below the circle's size in px
     assert summary["rms_image_error_px"] < 10.0
     # joint limits held all along
