@@ -22,7 +22,9 @@ The stack, top to bottom (joint limits throughout: hard QP bounds with
    hand point held, the other can only swing about it), so it finds its own
    redundancy within that space: 2 directions.
 3. ``posture``: a posture task (elbow up, wrist centred, near the start otherwise)
-   in the 2 directions that are left.
+   in the 2 directions that are left, with a small multisine beside it in the same
+   level (``dither``): persistent excitation of what is spared, without which the
+   estimators' P winds up along their null spaces and the latched directions drift.
 
 The cascade of dimensions is 7 → 4 → 2 → 0. A recorder at the bottom of the stack
 (``cascade``, zero Jacobian: it commands nothing) logs, at every step, the free

@@ -21,7 +21,9 @@ fixed joints between them, locked joints removed):
   n − 4 of them, and unknown is not redundant;
 - an adaptive visual servo on the tool point (4 features: rank 3) tracking a small
   circle. A spatial arm with n ≥ 3 joints must find n − 3 redundant directions;
-- a posture task (hold the start posture) in the detected null space; joint limits.
+- a posture task (hold the start posture) in the detected null space, with a small
+  multisine beside it (``dither``: persistent excitation of the spared directions, so
+  the estimate of the null space stays fresh; 0 turns it off); joint limits.
 
 ``--json`` gives, under ``redundancy``: ``count`` (directions found),
 ``true_count`` (n − 3 for a spatial arm) and ``null_angle_deg`` (largest principal
