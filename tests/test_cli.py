@@ -71,12 +71,7 @@ def test_paper_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[s
         assert (tmp_path / name).is_file(), name
         assert name in out
     assert (tmp_path / "detection.png").is_file()
-    import sparedof.viz as viz
-
-    if hasattr(viz, "write_html"):  # the playback lands with the meshcat issue
-        assert (tmp_path / "playback.html").stat().st_size > 1000
-    else:
-        assert "playback.html: unavailable" in out
+    assert (tmp_path / "playback.html").stat().st_size > 1000
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert set(summary) == {"case1", "case2"}
     for case in summary.values():
@@ -92,3 +87,15 @@ def test_bench_rejects_unknown_names(capsys: pytest.CaptureFixture[str]) -> None
     assert main(["bench", "no_such_bench"]) == 2
     err = capsys.readouterr().err
     assert "no_such_bench" in err and "'paper'" in err
+
+
+def test_run_with_live_view(capsys: pytest.CaptureFixture[str]) -> None:
+    import urllib.request
+
+    argv = ["run", PAPER, "--param", "case=2", "--param", "duration=0.3", "--viz", "--quiet"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    url = next(word for word in out.split() if word.startswith("http://127.0.0.1:"))
+    # the command closes its live view when the run is over: nothing is left listening
+    with pytest.raises(OSError):
+        urllib.request.urlopen(url, timeout=2)

@@ -26,6 +26,7 @@ def _build_parser() -> argparse.ArgumentParser:
 
     paper = sub.add_parser("paper", help="reproduce Hosoda & Asada's experiment (both cases)")
     paper.add_argument("--out", default="out/paper", help="output folder (default: out/paper)")
+    paper.add_argument("--quiet", action="store_true", help="no progress bar, no table")
 
     run = sub.add_parser("run", help="run a scenario file from tasks/")
     run.add_argument("file", help="a scenario file, e.g. tasks/paper_4dof.py")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import subprocess
 import sys
@@ -66,6 +65,7 @@ def _execute(
     json_path: Path | None,
     quiet: bool,
     playback: Sequence[str] = (),
+    viz: bool = False,
 ) -> tuple[dict[str, Any], list[Path]]:
     """Build and run every run of a scenario file; save what was asked. Returns (summary, files)."""
     from sparedof.report import format_table, summarize
@@ -75,7 +75,14 @@ def _execute(
     scenario = sf.build(overrides)
     logs = {}
     for run in scenario.runs:
-        logs[run.name] = run.execute(progress=False if quiet else None)
+        if viz:
+            run.simulation.viz = True
+        try:
+            logs[run.name] = run.execute(progress=False if quiet else None)
+        finally:
+            live = getattr(run.simulation, "live", None)
+            if live is not None:
+                live.close()
     summary = summarize(logs)
     for name in summary:
         summary[name]["parameters"] = scenario.parameters
@@ -91,11 +98,7 @@ def _execute(
         for name in playback:
             if name not in logs:
                 continue
-            page = _playback(logs[name], out / "playback.html")
-            if page is not None:
-                written.append(page)
-            elif not quiet:
-                print("playback.html: unavailable (sparedof.viz.write_html is not in this build)")
+            written.append(_playback(logs[name], out / "playback.html"))
     if json_path is not None:
         written.append(_write_json(json_path, summary))
     if not quiet:
@@ -106,17 +109,11 @@ def _execute(
     return summary, written
 
 
-def _playback(log: Any, path: Path) -> Path | None:
-    """Write the standalone playback page if the meshcat playback exists; None if not."""
-    try:
-        viz = importlib.import_module("sparedof.viz")
-    except ImportError:
-        return None
-    write_html = getattr(viz, "write_html", None)
-    if not callable(write_html):
-        return None
-    result = write_html(log, path)
-    return Path(result) if isinstance(result, (str, Path)) else path
+def _playback(log: Any, path: Path) -> Path:
+    """Write the standalone meshcat playback page of ``log``."""
+    from sparedof.viz import write_html
+
+    return Path(write_html(log, path))
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
@@ -133,7 +130,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """``sparedof run FILE [--param k=v ...] [--out DIR] [--json PATH] [--quiet]``."""
+    """``sparedof run FILE [--param k=v ...] [--out DIR] [--json PATH] [--quiet] [--viz]``."""
     from sparedof.scenario import parse_assignments
 
     path = Path(args.file)
@@ -142,7 +139,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides = parse_assignments(args.param or [])
     out = Path(args.out) if args.out else None
     json_path = Path(args.json) if args.json else None
-    _execute(path, overrides, out, json_path, bool(args.quiet))
+    _execute(path, overrides, out, json_path, bool(args.quiet), viz=bool(args.viz))
     return 0
 
 

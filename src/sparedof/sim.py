@@ -506,11 +506,7 @@ class Simulation:
         cams: list[Any] = []
         for task in _stack_tasks(self.stack):
             cams.extend(getattr(_features_of(task), "cameras", ()) or ())
-        path = self.meta.get("path")
-        live_view = getattr(viz, "LiveView", None)
-        if live_view is None:
-            raise ConfigurationError("viz=True needs sparedof.viz.LiveView (not in this build)")
-        return live_view(self.robot, cameras=cams, path=path)
+        return viz.LiveView(self.robot, cameras=cams, path=self.meta.get("path"))
 
 
 # --------------------------------------------------------------------------- duck typing
