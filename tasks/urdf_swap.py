@@ -60,6 +60,7 @@ PARAMETERS: dict[str, Any] = {
     "prior": 1000.0,  # px/rad, Ĵ(0) = prior · [I₄ 0]
     "rho": 0.8,
     "gap": 0.1,  # gap detector threshold σ_{r+1}/σ_r
+    "refresh": 0,  # detector checks every this many steps (0: max(5, n // 4))
     "track_gap": 0.3,  # re-estimate the latched directions while σ_{r+1}/σ_r < this
     "gain": 10.0,  # 1/s
     "damping": 20.0,  # px/rad
@@ -213,6 +214,7 @@ def build(params: dict[str, Any]) -> Scenario:
         d_max=1e7,
         release_ratio=1.0,
         track_gap=params["track_gap"],
+        refresh=params["refresh"] or max(5, n // 4),
         min_steps=round(hold / dt) + 50,
     )
     servo = AdaptiveVisualServo(
