@@ -214,6 +214,7 @@ def test_avoidance_level_gives_the_limits_room(panda):
         Stack([hand], limits=limits, avoidance_level=3)
 
 
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
 def test_non_finite_task_error_is_reported():
     from sparedof.errors import NonFiniteError
 

@@ -26,14 +26,16 @@ except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
 def svd_full(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Full SVD A = U diag(s) Vt (U m×m, Vt n×n), s descending.
 
-    Raises:
-        NonFiniteError: A holds NaN or inf (a task gave a non-finite error or Jacobian).
+    NaN or inf in A give NaN singular values (numpy may warn), which ``rank_of``
+    turns into a NonFiniteError.
     """
-    if not math.isfinite(A.sum()):  # one reduction catches NaN and ±inf
-        raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
     if _svd_f is not None and A.size:
+        # no finiteness check here (it costs a reduction per level): NaN or inf in A
+        # turns s into NaN, which rank_of reports
         U, s, Vt = _svd_f(A, signature="d->ddd")
         return U, s, Vt
+    if not math.isfinite(A.sum()):
+        raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
     return np.linalg.svd(A, full_matrices=True)
 
 
@@ -42,6 +44,8 @@ def rank_of(s: np.ndarray, rtol: float, atol: float) -> int:
     if s.size == 0:
         return 0
     values = s.tolist()  # sorted descending and short (≤ n): plain floats are fastest
+    if not values[0] < math.inf:  # NaN or inf: the level's Jacobian was not finite
+        raise NonFiniteError(f"singular values {values}: a task's Jacobian is not finite")
     tol = max(rtol * values[0], atol)
     r = 0
     for x in values:

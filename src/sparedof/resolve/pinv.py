@@ -20,8 +20,11 @@ def damped_solve(
     if Vt.shape[1] == 1:  # one column: plain floats
         s0 = float(s[0])
         return np.array([float(U[:, 0] @ b) * s0 / (s0 * s0 + damping * damping)])
-    sr = s[:rank]
-    coef = (b @ U[:, :rank]) * (sr / (sr * sr + damping * damping))
+    if rank == s.shape[0] == U.shape[1]:  # full row rank: no slicing
+        coef = (b @ U) * (s / (s * s + damping * damping))
+    else:
+        sr = s[:rank]
+        coef = (b @ U[:, :rank]) * (sr / (sr * sr + damping * damping))
     out: np.ndarray = coef @ Vt[:rank]
     return out
 

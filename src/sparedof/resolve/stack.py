@@ -291,13 +291,21 @@ class Stack:
 
     def solve(self, state: State, dt: float) -> np.ndarray:
         """Joint velocity command for this control step, (n,), rad/s | m/s."""
-        dt = check_positive("dt", dt)
+        if not (isinstance(dt, float) and 0.0 < dt < math.inf):
+            dt = check_positive("dt", dt)
         self.observe(state)
         pinv = self.solver == "pinv"
         v = self._solve_pinv(state) if pinv else self._qp_engine().solve(state, dt)
         if not math.isfinite(v.sum()):  # NaN or inf: a task gave a non-finite error
-            errors = {t.name: t.error(state).tolist() for t in self.tasks}
-            raise NonFiniteError(f"non-finite joint velocity {v.tolist()}; task errors {errors}")
+            bad = [
+                t.name
+                for t in self.tasks
+                if not (np.isfinite(t.error(state)).all() and np.isfinite(t.jacobian(state)).all())
+            ]
+            raise NonFiniteError(
+                f"non-finite joint velocity {v.tolist()}: tasks {bad} gave a non-finite "
+                "error or Jacobian"
+            )
         return v
 
     def _level_step(

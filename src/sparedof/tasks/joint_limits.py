@@ -187,7 +187,13 @@ class LimitAvoidance(Task):
             return
         a, e, J = self._a, self._e, self._J
         lo, hi, width = self._lo_l, self._hi_l, self._w_l
-        for i, qi in enumerate(q.tolist()):
+        values = q.tolist()
+        if not self.active and all(
+            l_ <= qi <= h_ for qi, l_, h_ in zip(values, lo, hi, strict=True)
+        ):
+            self._key = key  # still all in the safe zone: a, e and J stay zero
+            return
+        for i, qi in enumerate(values):
             if qi < lo[i]:
                 x = (lo[i] - qi) / width[i]
                 bound = lo[i]
