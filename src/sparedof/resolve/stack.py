@@ -264,7 +264,7 @@ class Stack:
         # validate before any task observes: bad input changes no estimator
         if not isinstance(q, np.ndarray) or q.ndim != 1 or (self._n and q.shape[0] != self._n):
             raise ShapeError("state.q", f"({self._n or 'n'},)", np.shape(q))
-        if not math.isfinite(q.sum()) or not math.isfinite(state.t):
+        if not math.isfinite(sum(q.tolist())) or not math.isfinite(state.t):  # n is small
             raise NonFiniteError(f"state holds non-finite values: t = {state.t}, q = {q.tolist()}")
         key = (float(state.t), q.tobytes())
         if key == self._last:
@@ -296,7 +296,7 @@ class Stack:
         self.observe(state)
         pinv = self.solver == "pinv"
         v = self._solve_pinv(state) if pinv else self._qp_engine().solve(state, dt)
-        if not math.isfinite(v.sum()):  # NaN or inf: a task gave a non-finite error
+        if not math.isfinite(sum(v.tolist())):  # NaN or inf: a task gave a non-finite error
             bad = [
                 t.name
                 for t in self.tasks

@@ -24,7 +24,7 @@ MODES = ("position", "pose")
 def _as_target(value: Any, mode: str) -> tuple[np.ndarray, np.ndarray | None]:
     """(p*, R* or None) from a (3,) point, a 4×4 matrix or anything with translation/rotation."""
     if isinstance(value, np.ndarray) and value.shape == (4, 4) and value.dtype == float:
-        if not math.isfinite(value.sum()):
+        if not math.isfinite(sum(value.ravel().tolist())):
             raise ConfigurationError(f"FrameTask target holds non-finite values: {value!r}")
         return value[:3, 3].copy(), value[:3, :3].copy()  # the common case, fast
     if not isinstance(value, np.ndarray) and hasattr(value, "rotation"):
