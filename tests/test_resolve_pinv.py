@@ -261,3 +261,20 @@ def test_bad_state_changes_no_task(rng):
     with pytest.raises(ShapeError):
         stack.solve(State(0.1, [0.0, 0.0, 0.0]), 0.01)  # type: ignore[arg-type]
     assert calls == [0.0]
+
+
+def test_intersection_tolerance(rng):
+    n = 4
+    J1 = np.array([[1.0, 0.0, 0.0, 0.0]])  # free space: e1, e2, e3
+    tilt = np.radians(5.0)
+    N = np.array([[np.sin(tilt)], [np.cos(tilt)], [0.0], [0.0]])  # 5° off e1
+    tasks = [LinearTask(J1, name="a"), LinearTask(np.zeros((1, n)), null_space=N, name="b")]
+    strict = Stack(tasks)
+    strict.solve(State(0.0, np.zeros(n)), 0.01)
+    assert strict.report[1].free_space.shape == (n, 0)
+    loose = Stack(tasks, intersect_deg=10.0)
+    loose.solve(State(0.0, np.zeros(n)), 0.01)
+    Z = loose.report[1].free_space
+    assert Z.shape == (n, 1) and abs(Z[1, 0]) == pytest.approx(1.0)  # e2, inside span(Z1)
+    with pytest.raises(ConfigurationError, match="intersect_deg"):
+        Stack(tasks, intersect_deg=95.0)

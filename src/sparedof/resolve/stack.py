@@ -178,6 +178,10 @@ class Stack:
         avoidance_level: pinv only: where the limit-avoidance task goes. None (default)
             puts it below every level; k puts it just above user level k (e.g. 1: below
             the primary task, above a full posture that would leave it no room).
+        intersect_deg: a direction of span(Z_{k-1}) belongs to span(Z_{k-1}) ∩ span(N)
+            when its principal angle to span(N) is below this, deg (default 0.081°,
+            cos θ > 1 − 1e-6). Detected null spaces are estimates: a cascade of
+            adaptive tasks may need a few degrees.
         qp_options: extra keyword arguments for the QP solver.
     """
 
@@ -193,6 +197,7 @@ class Stack:
         osqp_workspace: bool = True,
         qp_shortcut: bool = True,
         avoidance_level: int | None = None,
+        intersect_deg: float = 0.081,
         qp_options: dict[str, Any] | None = None,
     ) -> None:
         if solver not in SOLVERS:
@@ -228,6 +233,11 @@ class Stack:
                 f"avoidance_level must be in 0..{len(self.levels)} or None, got {avoidance_level}"
             )
         self.avoidance_level = avoidance_level
+        ang = check_positive("intersect_deg", intersect_deg)
+        if ang >= 90.0:
+            raise ConfigurationError(f"intersect_deg must be in (0, 90), got {intersect_deg}")
+        self.intersect_deg = ang
+        self._cos_tol = 1.0 - math.cos(math.radians(ang))
         self.qp_options = dict(qp_options or {})
         self._avoid = (
             Level([lim.avoidance for lim in self.limits], name="limits") if self.limits else None
@@ -334,7 +344,7 @@ class Stack:
             return null_from_svd(Z, Vt, rank)
         F = Z
         for N in nulls:
-            F = intersect(F, N)
+            F = intersect(F, N, cos_tol=self._cos_tol)
         return F if F is not None else np.eye(Vt.shape[1])
 
     def _solve_pinv(self, state: State) -> np.ndarray:
