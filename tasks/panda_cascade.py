@@ -18,9 +18,10 @@ The stack, top to bottom (joint limits throughout: hard QP bounds with
    directions by itself.
 2. ``hand2``: a second adaptive visual servo on another hand point, 0.2 m away (the
    two points sit at the ends of a crossbar on the hand).
-   It acts only in the 4 directions level 1 spared; there its rank is 2 (with one
-   hand point held, the other can only swing about it), so it finds its own
-   redundancy within that space: 2 directions.
+   Its target follows the circle too, and swings ±``sweep_deg`` about the vertical
+   (the crossbar turns), so it has work of its own. It acts only in the 4 directions
+   level 1 spared; there its rank is 2 (with one hand point held, the other can only
+   swing about it), so it finds its own redundancy within that space: 2 directions.
 3. ``posture``: a posture task (elbow up, wrist centred, near the start otherwise)
    in the 2 directions that are left, with a small multisine beside it in the same
    level (``dither``): persistent excitation of what is spared, without which the
@@ -69,12 +70,14 @@ PARAMETERS: dict[str, Any] = {
     "release_ratio": 1.0,  # detector release threshold (see estimation.detectors)
     "track_gap": 0.3,  # re-estimate the latched directions while σ_{r+1}/σ_r < this
     "intersect_deg": 10.0,  # deg, tolerance of span(Z1) ∩ span(N2) (see _cascade_stack)
-    "gain": 10.0,  # 1/s, level 1
+    "gain": 5.0,  # 1/s, level 1 (10 halves its lag but doubles the scatter of its null space)
     "gain2": 10.0,  # 1/s, level 2
     "damping": 20.0,  # px/rad
     "posture_gain": 2.0,  # 1/s
     "dither": 0.1,  # rad/s, persistent excitation beside the posture (0: none)
     "bar": 0.1,  # m, the hand points sit at ±bar on a crossbar along the hand's y
+    "sweep_deg": 5.0,  # deg, the crossbar's swing about the vertical (level 2's work)
+    "sweep_period": 4.0,  # s
     "diameter": 0.1,  # m, target circle
     "period": 5.0,  # s per turn
     "noise_px": 0.0,  # px, camera noise (std)
@@ -102,6 +105,31 @@ class HeldPath:
 
     def __call__(self, t: float) -> np.ndarray:
         return np.asarray(self.path(max(0.0, t - self.hold)), dtype=float)
+
+
+class SweptPath:
+    """``path(t)`` plus the lever ``d`` turned about the vertical by ±``amplitude_deg``.
+
+    ``SweptPath(path, d, ...)(t) = path(t) + (R_z(φ(t)) − I) d``, with
+    φ(t) = amplitude · sin(2π (t − hold) / period) after ``hold`` (0 before): the
+    point at ``p1 + d`` follows ``p1``'s path while the bar ``d`` swings.
+    """
+
+    def __init__(
+        self, path: Any, d: np.ndarray, amplitude_deg: float, period: float, hold: float
+    ) -> None:
+        self.path = path
+        self.d = np.asarray(d, dtype=float)
+        self.amplitude = np.radians(amplitude_deg)
+        self.period = float(period)
+        self.hold = float(hold)
+
+    def __call__(self, t: float) -> np.ndarray:
+        phi = self.amplitude * np.sin(2 * np.pi * max(0.0, t - self.hold) / self.period)
+        c, s = np.cos(phi), np.sin(phi)
+        d = self.d
+        turned = np.array([c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]])
+        return np.asarray(self.path(t), dtype=float) + turned - d
 
 
 def _trailing(A: np.ndarray, k: int) -> np.ndarray:
@@ -280,15 +308,21 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
             min_steps=min_steps,
         )
 
+    # the second point's target: carried by the circle, and swung about the vertical
+    # through the first point by ±sweep (the crossbar turns): level 2 has work to do
+    path2 = SweptPath(path, p2 - p1, params["sweep_deg"], params["sweep_period"], hold)
     servos = []
-    for i, (name, gain, p, f) in enumerate(
-        ((HAND, params["gain"], p1, feats[0]), (HAND2, params["gain2"], p2, feats[1]))
+    for i, (name, gain, p, f, pth) in enumerate(
+        (
+            (HAND, params["gain"], p1, feats[0], path),
+            (HAND2, params["gain2"], p2, feats[1], path2),
+        )
     ):
         sensor = FeatureSensor(f, noise_px=params["noise_px"], seed=params["seed"] + i)
         servos.append(
             AdaptiveVisualServo(
                 sensor,
-                ImageTarget(cams, [p], path),
+                ImageTarget(cams, [p], pth),
                 estimator(),
                 gain=gain,
                 damping=params["damping"],

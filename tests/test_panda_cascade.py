@@ -57,10 +57,13 @@ def test_every_level_converges_and_limits_hold(cascade, logs, solver: str) -> No
     on = log.meta["probe_time_s"]
     for name in ("hand", "hand2"):
         e = np.linalg.norm(log.tasks[name]["error"], axis=1)
-        # after the transient the error stays at the tracking lag of a P loop (px)
+        # after the transient the error stays at the tracking lag of a P loop (‖e‖, px;
+        # about 2·|ẋ_d|/K for the circle), with no growth
         late = e[t > on + 2.0]
-        assert late.max() < 30.0, name
-        assert np.sqrt(np.mean(late**2)) < 20.0, name
+        assert late.max() < 35.0, name
+        assert np.sqrt(np.mean(late**2)) < 25.0, name
+        last = e[t > t[-1] - 1.0]
+        assert last.max() < 1.3 * np.median(late), name
     # the posture error shrinks once it has room; it acts only in the 2 directions
     # left, so it cannot reach its goal, only get closer (rad)
     start = np.linalg.norm(np.subtract(cascade.module.POSTURE_GOAL, cascade.module.Q0))
