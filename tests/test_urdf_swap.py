@@ -80,6 +80,19 @@ def test_locked_joint_removes_a_direction(swap) -> None:
     assert summary["redundancy"]["count"] == 3
 
 
+def test_package_dirs_and_q0_are_passed_through(swap) -> None:
+    share = example_robot_data_dir().parent.parent  # holds example-robot-data/robots/...
+    q0 = "0,-1.2,1.5,-1.9,-1.57,0"
+    (run,) = swap.build(
+        {"urdf": str(UR5), "tool_frame": "tool0", "package_dirs": str(share), "q0": q0}
+    ).runs
+    robot = run.simulation.robot
+    assert robot.describe()["package_dirs"] == [str(share)]
+    np.testing.assert_allclose(run.simulation.q0, [0, -1.2, 1.5, -1.9, -1.57, 0])
+    with pytest.raises(errors.ShapeError, match="q0"):
+        swap.build({"urdf": str(UR5), "tool_frame": "tool0", "q0": "0,1"})
+
+
 def test_missing_tool_frame_lists_the_frames(swap) -> None:
     with pytest.raises(errors.FrameNotFound) as info:
         swap.build({"urdf": str(UR5), "tool_frame": "tool1"})
