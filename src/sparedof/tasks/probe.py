@@ -20,6 +20,18 @@ could not use them anyway: its estimate is still the prior there) and leaves the
 rest to the task. Once every direction is excited (or after ``duration``) it reports
 a single zero row and takes no room at all.
 
+Two ways to use it (both in ``tasks/panda_cascade.py`` and ``tasks/urdf_swap.py``):
+
+- identification first: ``directions="all"`` for a fixed ``duration`` at the top,
+  with the adaptive tasks switched off (``sim.Switchable``; they keep learning from
+  the motion). The estimate is then right in every direction when they start;
+- persistent excitation (a *dither*): a never-finishing probe (``threshold`` huge)
+  in the lowest level, beside a posture (``resolve.Level([posture, dither])``). It
+  moves only in what the tasks above spared, so it costs them nothing while their
+  spared directions are right, and keeps the estimators seeing that motion there
+  does nothing; without it P winds up along the null space and the latched
+  directions drift.
+
 E is normalised per step, so how fast the probe completes does not depend on its
 amplitude, only on its share of each step's Δθ; a small amplitude (a few
 hundredths of rad/s) is enough when the adaptive task's own command is small, e.g.
