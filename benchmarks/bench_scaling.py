@@ -39,7 +39,7 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from benchmarks.harness import Bench  # noqa: E402
+from benchmarks.harness import Bench, measure  # noqa: E402
 from sparedof.resolve import Stack  # noqa: E402
 from sparedof.scenario import load_scenario  # noqa: E402
 from sparedof.tasks import State  # noqa: E402
@@ -109,22 +109,35 @@ def _steady(n: int, solver: str) -> dict[str, Callable[[], object]]:
     return out
 
 
-def main() -> None:
+def main(rounds: int = 3) -> None:
+    """Time every case in ``rounds`` interleaved rounds; report each case's best round."""
     bench = Bench(
         "scaling",
         "One full adaptive control step vs number of joints (generated chains)",
-        notes=(__doc__ or "").split("\n\n", 2)[2].strip(),
+        notes=(__doc__ or "").split("\n\n", 2)[2].strip()
+        + f"\n\nEach case is measured in {rounds} interleaved rounds (other processes share "
+        "this machine); the row is the round with the lowest median.",
     )
+    labels = ("servo + posture + limits", "servo + limits")
     for solver in ("pinv", "qp"):
         steps = {n: _steady(n, solver) for n in SIZES}
-        for label in ("servo + posture + limits", "servo + limits"):
+        best: dict[tuple[str, int], tuple[float, float, float]] = {}
+        for _ in range(rounds):
+            for label in labels:
+                for n in SIZES:
+                    m = measure(steps[n][label], repeat=15)
+                    if (label, n) not in best or m[0] < best[label, n][0]:
+                        best[label, n] = m
+        for label in labels:
             for n in SIZES:
-                bench.time(
+                med, q1, q3 = best[label, n]
+                bench.add(
                     f"chain{n}, {label}",
-                    steps[n][label],
+                    med,
+                    q1,
+                    q3,
                     group=f"{solver}, {label}",
                     baseline=n == SIZES[0],
-                    repeat=15,
                     note=f"n = {n}",
                 )
     bench.write()
