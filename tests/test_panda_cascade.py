@@ -131,3 +131,21 @@ def test_probe_bad_input() -> None:
         Probe(est, amplitude=-1.0)
     with pytest.raises(errors.ConfigurationError, match="directions"):
         Probe(est, directions="some")
+
+
+def test_angle_deg_against_hand_computed_cases(cascade) -> None:
+    angle = cascade.module.angle_deg
+    e = np.eye(3)
+    a = np.array([[np.cos(0.3)], [np.sin(0.3)], [0.0]])
+    assert angle(e[:, :1], a) == pytest.approx(np.degrees(0.3))  # two lines, 0.3 rad apart
+    assert angle(a, e[:, :2]) == pytest.approx(0.0, abs=1e-5)  # a line inside a plane
+    assert angle(e[:, 2:], e[:, :2]) == pytest.approx(90.0)  # orthogonal to it
+    assert np.isnan(angle(e[:, :2], e[:, :1]))  # more detected than the truth holds
+
+
+def test_recorder_commands_nothing(logs) -> None:
+    log = logs["pinv"]
+    rec = log.tasks["cascade"]
+    assert set(rec) >= {"dims", "given", "count", "true_count", "angle"}
+    # the free spaces nest: each level is given what the one above left
+    np.testing.assert_array_equal(rec["given"][:, 1:], rec["dims"][:, :-1])
