@@ -256,7 +256,7 @@ def _cascade_stack(levels: list[Task], tol_deg: float, **kwargs: Any) -> Any:
 def _build_run(params: dict[str, Any], solver: str) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
-    from sparedof.placement import place_stereo
+    from sparedof.placement import place_stereo, sensor_noise
     from sparedof.resolve import Level
     from sparedof.robot import Robot
     from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
@@ -298,6 +298,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
     def estimator() -> Any:
         return JacobianEstimator(
             prior,
+            **sensor_noise(params["noise_px"]),
             rho=params["rho"],
             P0=params["P0"] * np.eye(n),
             detector="gap",
