@@ -16,7 +16,7 @@ import sparedof as sd
 from sparedof.estimation import JacobianEstimator
 from sparedof.features import ImageTarget
 from sparedof.sim import FeatureSensor
-from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
+from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture, Probe
 
 duration = float(os.environ.get("SPAREDOF_EXAMPLE_DURATION", "20"))  # s
 
@@ -35,7 +35,10 @@ target = ImageTarget(cams, points.positions(q0), circle)
 estimator = JacobianEstimator(100 * np.vstack([np.eye(4), np.eye(4)]), rho=0.8, detector="gap")
 servo = AdaptiveVisualServo(FeatureSensor(features), target, estimator, gain=10.0, damping=20.0)
 posture = Posture(robot, {"joint3": -np.pi / 3}, gain=1.0)
-stack = sd.Stack([servo, posture], limits=[JointLimits(robot)], solver="pinv")
+# beside the posture, a small multisine in what the servo spares keeps its estimator
+# seeing that motion there does nothing (persistent excitation: no drift, no release)
+dither = Probe(estimator, amplitude=0.05, directions="all", threshold=1e12, name="dither")
+stack = sd.Stack([servo, sd.Level([posture, dither])], limits=[JointLimits(robot)])
 
 log = sd.Simulation(robot, stack, dt=0.033, q0=q0).run(duration, progress=False)
 
