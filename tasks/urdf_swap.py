@@ -54,7 +54,7 @@ PARAMETERS: dict[str, Any] = {
     "solver": "pinv",
     "dt": 0.02,  # s
     "duration": 12.0,  # s
-    "probe_time": 0.0,  # s, identification phase (0: max(1 s, 8 n dt))
+    "probe_time": 0.0,  # s, identification phase (0: max(1 s, 8 n dt max(1, n/14)))
     "probe_amplitude": 0.3,  # rad/s | m/s per joint
     "probe_frequency": 3.0,  # Hz
     "prior": 1000.0,  # px/rad, Ĵ(0) = prior · [I₄ 0]
@@ -183,7 +183,8 @@ def build(params: dict[str, Any]) -> Scenario:
         raise ShapeError(f"q0 of {robot.name!r} (joints {robot.joint_names})", f"({n},)", q0.shape)
     q0 = np.clip(q0, robot.q_min, robot.q_max)
     dt = params["dt"]
-    hold = params["probe_time"] or max(1.0, 8.0 * n * dt)
+    # the identification needs more than linear time in n: 8 n dt up to 14 joints, then n²
+    hold = params["probe_time"] or max(1.0, 8.0 * n * dt * max(1.0, n / 14.0))
 
     p0 = robot.frame_position(q0, frame, offset)
     # the circle starts at the tool point, in the vertical plane facing the cameras
