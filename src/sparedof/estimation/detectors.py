@@ -53,6 +53,27 @@ Latch and release (hysteresis). Checks run every ``refresh`` accepted updates
   (0.02); with the count this is the hysteresis. ``JacobianEstimator.release()``
   drops it explicitly (e.g. after a joint fault). Without motion along N nothing
   can be learned there, so nothing is released.
+
+Sensor noise. The estimator gives a confidence for Ĵ (``JacobianEstimator.uncertainty``:
+u(T) ≈ σ̂ (m λ_max(Tᵀ P T))^½, σ̂ the noise of Δx). With noise, a weakly excited
+direction's P winds up and Ĵ there learns noise slopes of about u; a ratio of
+singular values then means nothing. So, when σ̂ > 0, every judgement is made
+against u with ``confidence`` z (default 3):
+
+- a gap at r is significant only if the trailing directions T are known to be
+  small, σ_{r+1} + z·u(T) ≤ ``resolution`` · σ_r, and the last kept one is known
+  not to be, σ_r ≥ 2 z·u(v_r). The gap test itself accepts σ_{r+1} within z·u(T)
+  of 0 (a noisy estimate never shows σ_{r+1} < 0.02 σ_r);
+- a release hit must also be significant, ‖Ĵ N‖ > z·u(N): a direction whose P
+  wound up while nothing moved along it shows noise there, not a rank change;
+- tracking re-estimates N only while z·u(T) < ``release_ratio`` · σ_r (a latched N
+  that stops following drifts, and a 1° tilt towards σ₁ = 4700 px/rad already
+  reads as ‖Ĵ N‖ ≈ 0.2 σ_r on the paper's plant: a false release).
+
+Noise-free, u = 0 and all of this reduces to the rules above. The price is
+information: the resolution bound needs λ_max(Tᵀ P T) ≤ (resolution·σ_r / (z σ̂))² / m,
+i.e. enough recent excitation along the null direction (the estimator at ρ = 0.8
+remembers ~5 samples). Without it nothing is detected, rather than something false.
 """
 
 from __future__ import annotations
@@ -93,6 +114,9 @@ class EstimatorView(Protocol):
     def _pivots(self) -> np.ndarray: ...
     def _U_matrix(self) -> np.ndarray: ...
     def _excitation(self) -> np.ndarray: ...
+    def _noise_var(self) -> float: ...
+    def _P_matrix(self) -> np.ndarray: ...
+    def _uncertainty(self, T: np.ndarray, P: np.ndarray) -> float: ...
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -139,6 +163,8 @@ class Detector:
             check or two while a lower task sweeps the configuration (seen on the
             paper's arm at 10 ms, σ₃ ≈ 80 px/rad dipping to 7); a true extra null
             direction stays null.
+        confidence: z, how many estimated noise levels (see module doc) a
+            judgement must clear when the estimator has seen sensor noise.
     """
 
     name = "detector"
@@ -156,6 +182,7 @@ class Detector:
         track_gap: float = 0.1,
         confirm: int = 2,
         grow_confirm: int = 6,
+        confidence: float = 3.0,
     ) -> None:
         self.refresh = _positive("refresh", refresh, integer=True)
         self.min_steps = _positive("min_steps", min_steps, integer=True)
@@ -167,6 +194,7 @@ class Detector:
         self.track_gap = _positive("track_gap", track_gap)
         self.confirm = _positive("confirm", confirm, integer=True)
         self.grow_confirm = _positive("grow_confirm", grow_confirm, integer=True)
+        self.confidence = _positive("confidence", confidence)
         self.bind(0)
 
     # state -----------------------------------------------------------------
@@ -181,6 +209,9 @@ class Detector:
         self._quiet_until = 0
         self._pending = 0
         self._pending_k = -1
+        self._P: np.ndarray | None = None  # P at the current check (noisy estimators)
+        self._noisy = False
+        self._est: Any = None
 
     @property
     def directions(self) -> np.ndarray:
@@ -221,6 +252,10 @@ class Detector:
             return None
         J = est._internal_J()
         n = self._n
+        noise = getattr(est, "_noise_var", None)
+        self._noisy = bool(noise is not None and noise() > 0.0)
+        self._est = est
+        self._P = est._P_matrix() if self._noisy else None
         _, s, Vt = np.linalg.svd(J, full_matrices=True)
         sig = np.zeros(n)
         sig[: s.size] = s
@@ -233,6 +268,8 @@ class Detector:
             # while the estimate shows it clearly (σ_{r+1}/σ_r < track_gap); under
             # sensor noise the trailing vectors of a noise-floor estimate wander.
             tracking = self.track and top > 0.0 and sig[r] < self.track_gap * top
+            if tracking and self._noisy:  # and the trailing vectors are not mostly noise
+                tracking = self.confidence * self._unc(Vt[r:].T) < self.release_ratio * top
             if tracking:
                 T = Vt[r:].T  # trailing subspace (n, k + u)
                 if u:
@@ -246,8 +283,10 @@ class Detector:
             # The reference σ is the larger of now and at the latch, so that kept
             # directions still converging towards zero (a redundancy about to grow)
             # do not look like a release.
-            if along > self.release_ratio * max(top, self._ref_sigma) and along > (
-                self.release_growth * self._ref_along
+            if (
+                along > self.release_ratio * max(top, self._ref_sigma)
+                and along > self.release_growth * self._ref_along
+                and (not self._noisy or along > self.confidence * self._unc(self._N))
             ):
                 self._hits += 1
                 if self._hits >= self.release_count:
@@ -283,6 +322,12 @@ class Detector:
         self._ref_sigma = float(kept.min()) if kept.size else 0.0
         self._ref_along = float(np.linalg.norm(J @ N, 2))
         return DetectionEvent(step, "detect", _readonly(N), self.name, _readonly(unknown))
+
+    def _unc(self, T: np.ndarray) -> float:
+        """u(T) at this check, px/rad (0 when the estimator has seen no noise)."""
+        if not self._noisy or self._P is None:
+            return 0.0
+        return float(self._est._uncertainty(T, self._P))
 
     def _gate(self, T: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Split the candidate subspace T into redundant (excited) and unknown parts.
@@ -347,14 +392,26 @@ class GapDetector(Detector):
             falls to ~1e-4 of σ_r noise-free.
         trigger_ratio: if set, wait until the pivots' max d / min d exceeds it
             once (the pivot trigger of ERRATA.md) before looking at the gap.
+        resolution: under sensor noise, a gap at r needs σ_{r+1} + z·u ≤
+            resolution · σ_r (module doc): the null directions are then known to
+            within about resolution/z rad of tilt towards the kept ones. 0.2.
         **kwargs: see :class:`Detector`.
     """
 
     name = "gap"
 
-    def __init__(self, gap: float = 0.02, trigger_ratio: float | None = None, **kwargs: Any):
+    def __init__(
+        self,
+        gap: float = 0.02,
+        trigger_ratio: float | None = None,
+        resolution: float = 0.2,
+        **kwargs: Any,
+    ):
         super().__init__(**kwargs)
         self.gap = _positive("gap", gap)
+        self.resolution = _positive("resolution", resolution)
+        if not self.resolution < 1.0:
+            raise ConfigurationError(f"resolution must be in (0, 1), got {resolution!r}")
         self._small_ratio = self.gap
         if not self.gap < 1.0:
             raise ConfigurationError(f"gap must be in (0, 1), got {gap!r}")
@@ -377,9 +434,34 @@ class GapDetector(Detector):
         # next to a never-excited prior direction is not a rank boundary.
         out: list[np.ndarray] = []
         for r in range(1, sig.size):
-            if sig[r] < self.gap * sig[r - 1]:
+            if self._significant(float(sig[r]), float(sig[r - 1]), Vt[r:].T, Vt[r - 1 : r].T):
                 out.append(Vt[r:].T)
         return out
+
+    def _significant(self, small: float, kept: float, T: np.ndarray, v: np.ndarray) -> bool:
+        """Whether ‖Ĵ T‖ = ``small`` is a gap below the kept singular value ``kept``
+        (v its direction): the ratio test, and under noise the confidence tests."""
+        if not self._noisy:
+            return small < self.gap * kept
+        z = self.confidence
+        u = self._unc(T)
+        if not (small < self.gap * kept or small <= z * u):
+            return False
+        return small + z * u <= self.resolution * kept and kept >= 2.0 * z * self._unc(v)
+
+    def _still_small(self, J: np.ndarray, N: np.ndarray) -> bool:
+        s_keep = np.linalg.svd(J @ _complement(N), compute_uv=False)
+        s_keep = s_keep[s_keep > 1e-9 * max(float(s_keep.max(initial=0.0)), 1e-300)]
+        if s_keep.size == 0:
+            return True
+        along = float(np.linalg.norm(J @ N, 2))
+        if not self._noisy:
+            return along < self._small_ratio * float(s_keep.min())
+        z = self.confidence
+        u = self._unc(N)
+        return (along < self._small_ratio * float(s_keep.min()) or along <= z * u) and (
+            along + z * u <= self.resolution * float(s_keep.min())
+        )
 
 
 class PivotDetector(Detector):

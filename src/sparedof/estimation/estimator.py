@@ -25,6 +25,23 @@ arm at ρ = 0.8, weakly excited directions learn noise slopes; σ₁ of Ĵ spike
 ~10⁴–10⁵ px/rad (true 1.4·10³) at 0.1–0.5 px, and detection becomes unreliable
 (at 0.1 px: late, or released and found again at 33 ms; three directions at 10 ms).
 Noise-free, the gap detector finds the one direction within 0.5°.
+
+Sensor noise (see benchmarks/RESULTS.md, "estimator under noise"). The estimator
+keeps an estimate σ̂ of the noise on x (px, :attr:`noise`), or takes ``noise_px``
+from the caller. It is what does not repeat from one step to the next: with
+e_k = Δx_k − Ĵ_{k−1} Δθ_k the innovation and c = K_{k−1}ᵀ Δθ_k,
+d_k = e_{k−1} (1 − c) − e_k is the second difference of the measurements minus
+the same Ĵ's prediction, whose noise is 2 n_{k−1} − n_{k−2} − n_k (variance 6 σ²)
+while a model error that persists over two steps (the estimate still wrong, the
+plant's J turning) cancels. σ̂² is the median of |d_k|² / (6 m) over the last
+``noise_window`` updates (a median, so the transient of a wrong prior does not
+count), corrected for the median of a χ²_m; below ``noise_floor_px`` it is taken
+as 0 (measured noise-free: ~10⁻³ px on the paper's arm once converged, ≤ 0.04 px
+at the paper's detection time, from the nonlinearity). It does not change the
+update; it gives the detector a confidence for Ĵ: each row of Ĵ has an error
+covariance of about 2σ̂² P, so ‖(Ĵ − J) T‖ for an (n, k) orthonormal T is about
+σ̂ (2 m λ_max(Tᵀ P T))^½ (:meth:`uncertainty`). The gap detector calls a gap only
+when it is significant against that (see :mod:`sparedof.estimation.detectors`).
 """
 
 from __future__ import annotations
@@ -50,6 +67,12 @@ from sparedof.estimation.ud import (
 COVARIANCES = ("ud", "plain")
 #: Up to this many joints, the UD update runs as a plain-Python loop (faster there).
 PYTHON_MAX_N = 10
+#: Default ``noise_slope`` with a detector, px/rad (see JacobianEstimator).
+NOISE_SLOPE = 10.0
+#: With an estimated (not given) noise, the noise clamp of the pivots stays above this, rad⁻².
+ESTIMATED_NOISE_D_FLOOR = 1e6
+#: Default ``accumulate_slope`` with a detector, px/rad.
+ACCUMULATE_SLOPE = 50.0
 
 
 def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
@@ -83,6 +106,33 @@ class JacobianEstimator:
         d_max: clamp of each pivot (diagonal element for "plain") after
             forgetting, rad⁻² (default 1e10 · max diag P0; ``inf`` disables it).
         python_max_n: largest n for the pure-Python UD loop (default 10).
+        noise_px: standard deviation of the sensor noise on x, px, if known (a
+            quantised sensor: add step²/12 to its variance); None (default):
+            estimated online from the innovations (:attr:`noise`).
+        noise_window: accepted updates in the median of the online noise
+            estimate (default 32).
+        noise_floor_px: an online estimate below this is taken as no noise, px
+            (default 0.05; 0 disables). Given ``noise_px`` is used as it is.
+        noise_slope: under sensor noise, clamp the pivots to noise_slope² / (2σ̂²),
+            px/rad: a direction that is not excited stops winding up once the
+            noise slopes it would learn reach about noise_slope (a wound-up
+            direction turns innovation noise into slopes of σ̂ (2d)^½, 10⁴ px/rad on
+            the paper's arm at 0.1 px). Uses ``noise_px`` only (see below). None
+            (default): NOISE_SLOPE with a detector, none without (the textbook
+            RLS); ``inf`` disables it.
+        accumulate_slope: under sensor noise, sum consecutive (Δθ, Δx) and update
+            once |ΣΔθ| ≥ √2 σ / accumulate_slope, px/rad: the noise of ΣΔx stays
+            that of two measurements while the motion grows, so each update's
+            slope noise is at most about accumulate_slope. Uses ``noise_px`` only.
+            None (default): ACCUMULATE_SLOPE with a detector, none without;
+            ``inf`` disables it.
+        accumulate_max: update after at most this many summed steps (default 10).
+
+    The pivot clamp and the summing use the caller's ``noise_px``, never the online
+    estimate: measured on the paper's arm noise-free, the transient of the wrong
+    prior reads as 5–16 px of "noise" for ~2 s; clamping on it stalls the learning,
+    which keeps the reading high. Noise-free (``noise_px`` None or 0) the update is
+    the paper's, unchanged.
         **detector_options: passed to the detector named by ``detector``
             (e.g. ``gap=0.05``, ``refresh=5``, ``min_excitation=2.0``).
 
@@ -101,6 +151,12 @@ class JacobianEstimator:
         dead_zone: float = 1e-6,
         d_max: float | None = None,
         python_max_n: int = PYTHON_MAX_N,
+        noise_px: float | None = None,
+        noise_window: int = 32,
+        noise_floor_px: float = 0.05,
+        noise_slope: float | None = None,
+        accumulate_slope: float | None = None,
+        accumulate_max: int = 10,
         **detector_options: Any,
     ) -> None:
         J = np.array(J0, dtype=float)
@@ -128,6 +184,26 @@ class JacobianEstimator:
             d_max = 1e10 * float(np.max(np.diag(P)))
         if not d_max > 0.0:
             raise ConfigurationError(f"d_max must be > 0 rad⁻², got {d_max!r}")
+        if noise_px is not None and not (
+            isinstance(noise_px, (int, float, np.floating))
+            and math.isfinite(noise_px)
+            and noise_px >= 0.0
+        ):
+            raise ConfigurationError(
+                f"noise_px must be None or a finite number >= 0 px, got {noise_px!r}"
+            )
+        if not (isinstance(noise_window, (int, np.integer)) and noise_window >= 8):
+            raise ConfigurationError(
+                f"noise_window must be an integer >= 8 updates, got {noise_window!r}"
+            )
+        if not (
+            isinstance(noise_floor_px, (int, float, np.floating))
+            and math.isfinite(noise_floor_px)
+            and noise_floor_px >= 0.0
+        ):
+            raise ConfigurationError(
+                f"noise_floor_px must be a finite number >= 0 px, got {noise_floor_px!r}"
+            )
         if detector is None:
             if detector_options:
                 raise ConfigurationError(
@@ -140,6 +216,33 @@ class JacobianEstimator:
                 det = copy.deepcopy(det)
             det.bind(n)
 
+        if noise_slope is None:
+            noise_slope = NOISE_SLOPE if det is not None else math.inf
+        if not (isinstance(noise_slope, (int, float, np.floating)) and noise_slope > 0.0):
+            raise ConfigurationError(f"noise_slope must be > 0 px/rad or None, got {noise_slope!r}")
+        if accumulate_slope is None:
+            accumulate_slope = ACCUMULATE_SLOPE if det is not None else math.inf
+        if not (isinstance(accumulate_slope, (int, float, np.floating)) and accumulate_slope > 0.0):
+            raise ConfigurationError(
+                f"accumulate_slope must be > 0 px/rad or None, got {accumulate_slope!r}"
+            )
+        if not (isinstance(accumulate_max, (int, np.integer)) and accumulate_max >= 1):
+            raise ConfigurationError(
+                f"accumulate_max must be an integer >= 1 step, got {accumulate_max!r}"
+            )
+        given = 0.0 if noise_px is None else float(noise_px) ** 2
+        # |ΣΔθ|² needed before an update, rad² (0: update every step)
+        self._acc_need = (
+            0.0 if math.isinf(accumulate_slope) else 2.0 * given / float(accumulate_slope) ** 2
+        )
+        self._acc_max = int(accumulate_max)
+        self._acc_h = np.zeros(n)
+        self._acc_y = np.zeros(m)
+        self._acc_k = 0
+        self._noise_slope = None if math.isinf(noise_slope) else float(noise_slope)
+        # with an estimated noise the clamp never goes below this, rad⁻² (see above)
+        self._slope_floor = 0.0 if noise_px is not None else ESTIMATED_NOISE_D_FLOOR
+        self._noise_slope2 = 0.0 if self._noise_slope is None else self._noise_slope**2
         self._m, self._n = m, n
         self._rho = float(rho)
         self._covariance = covariance
@@ -166,6 +269,15 @@ class JacobianEstimator:
         self._steps = 0
         self._K = np.zeros(n)
         self._cache: dict[str, np.ndarray] = {}
+        # online noise estimate: a ring of |d_k|² / (6 m), px² (see the module doc)
+        self._noise_given = None if noise_px is None else float(noise_px) ** 2
+        self._noise_floor2 = float(noise_floor_px) ** 2
+        self._eprev = np.zeros(m)
+        self._have_prev = False
+        self._nbuf = np.zeros(int(noise_window))
+        self._nfill = 0
+        self._nnext = 0
+        self._nvar: float | None = None  # cached median, None: stale
 
     # ---------------------------------------------------------------- update
     def update(self, dtheta: Any, dx: Any) -> bool:
@@ -176,7 +288,8 @@ class JacobianEstimator:
             dx: (m,) sensor change over the step, task units (e.g. px).
 
         Returns:
-            True if the update was applied, False if skipped by the dead zone.
+            True if the update was applied, False if skipped by the dead zone or
+            held to be summed with the next steps (``accumulate_slope``).
 
         Raises:
             ShapeError: wrong shape. NonFiniteError: NaN/inf, or values whose
@@ -199,16 +312,35 @@ class JacobianEstimator:
             check_finite("dx", y)
             raise NonFiniteError(f"dtheta or dx too large (|dtheta|² = {s}, |dx|² = {sy} overflow)")
         if s <= self._dead2:
+            if self._acc_k:  # keep ΣΔx the difference of two measurements
+                self._acc_h += h
+                self._acc_y += y
             return False
 
+        if self._acc_need > 0.0:  # sum the steps until the motion is large against the noise
+            self._acc_h += h
+            self._acc_y += y
+            self._acc_k += 1
+            s = float(self._acc_h @ self._acc_h)
+            if s < self._acc_need and self._acc_k < self._acc_max:
+                return False
+            h = self._acc_h.copy()
+            y = self._acc_y.copy()
+            self._acc_h[:] = 0.0
+            self._acc_y[:] = 0.0
+            self._acc_k = 0
+        d_max = self._d_max
+        if self._noise_slope is not None:
+            var = self._noise_var()
+            if var > 0.0:  # no pivot beyond the one whose noise slopes reach noise_slope
+                d_max = min(d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
         if self._covariance == "plain":
-            K = plain_update(self._Pm, h, self._rho, self._d_max, self._pwork)
+            K = plain_update(self._Pm, h, self._rho, d_max, self._pwork)
         elif self._py:
-            K = np.array(
-                bierman_update_lists(self._Ucols, self._dl, h.tolist(), self._rho, self._d_max)
-            )
+            K = np.array(bierman_update_lists(self._Ucols, self._dl, h.tolist(), self._rho, d_max))
         else:
-            K = bierman_update_array(self._Um, self._dm, h, self._rho, self._d_max, self._work)
+            K = bierman_update_array(self._Um, self._dm, h, self._rho, d_max, self._work)
+        Kp = self._K
         self._K = K
         J = self._J
         e = self._e
@@ -216,6 +348,23 @@ class JacobianEstimator:
         np.subtract(y, e, out=e)
         np.multiply.outer(e, K, out=self._dJ)
         J += self._dJ
+        # second difference against one estimate: d = e_prev (1 − c) − e, c = K_prevᵀ Δθ
+        ep = self._eprev
+        if self._have_prev:
+            c = float(Kp @ h)
+            dd = 0.0
+            for a, b in zip(ep.tolist(), e.tolist(), strict=True):
+                t = a * (1.0 - c) - b
+                dd += t * t
+            i = self._nnext
+            self._nbuf[i] = dd / (6.0 * self._m)
+            self._nnext = i + 1 if i + 1 < self._nbuf.size else 0
+            if self._nfill < self._nbuf.size:
+                self._nfill += 1
+            if self._nfill < 16 or not i % 8:  # the median is refreshed every 8 updates
+                self._nvar = None
+        ep[:] = e
+        self._have_prev = True
         self._steps += 1
         if self._cache:
             self._cache.clear()
@@ -294,6 +443,29 @@ class JacobianEstimator:
         return c
 
     @property
+    def noise(self) -> float:
+        """Standard deviation of the sensor noise on x, px: ``noise_px`` if given, else
+        the online estimate (0 below ``noise_floor_px`` and before 8 updates)."""
+        return math.sqrt(self._noise_var())
+
+    def uncertainty(self, T: Any) -> float:
+        """About how far ‖Ĵ T‖₂ may be from ‖J T‖₂ by sensor noise alone, px/rad.
+
+        σ̂ (2 m λ_max(Tᵀ P T))^½ for an (n, k) orthonormal T (unit joint
+        directions): each row of Ĵ has an error covariance of about 2σ̂² P (the
+        noise of Δx is 2σ̂²). Zero when the noise is zero (or not yet estimated).
+
+        Raises:
+            ShapeError: T is not (n, k).
+        """
+        T = np.asarray(T, dtype=float)
+        if T.ndim == 1:
+            T = T[:, None]
+        if T.ndim != 2 or T.shape[0] != self._n:
+            raise ShapeError("T", f"({self._n}, k)", T.shape)
+        return self._uncertainty(T, self._P_matrix())
+
+    @property
     def redundant_directions(self) -> np.ndarray:
         """(n, k) orthonormal joint-space basis of the latched redundancy, k >= 0."""
         return _ro(self._N.copy())
@@ -351,6 +523,33 @@ class JacobianEstimator:
 
     def _excitation(self) -> np.ndarray:
         return self._E
+
+    def _noise_var(self) -> float:
+        """σ̂², the variance of the sensor noise on x per coordinate, px² (0: none/unknown)."""
+        if self._noise_given is not None:
+            return self._noise_given
+        if self._nvar is None:
+            k = self._nfill
+            if k < 8:
+                self._nvar = 0.0
+            else:
+                # median of a (1/m)·χ²_m sample, corrected to its mean
+                med = float(np.median(self._nbuf[:k] if k < self._nbuf.size else self._nbuf))
+                var = med / (1.0 - 2.0 / (9.0 * self._m)) ** 3
+                self._nvar = var if var > self._noise_floor2 else 0.0
+        return self._nvar
+
+    def _P_matrix(self) -> np.ndarray:
+        if self._covariance == "plain":
+            return 0.5 * (self._Pm + self._Pm.T)
+        return ud_compose(self._U_matrix(), self._pivots())
+
+    def _uncertainty(self, T: np.ndarray, P: np.ndarray) -> float:
+        var = self._noise_var()
+        if var == 0.0 or T.shape[1] == 0:
+            return 0.0
+        lam = float(np.linalg.eigvalsh(T.T @ P @ T)[-1])
+        return math.sqrt(2.0 * var * self._m * max(lam, 0.0))
 
     def _plain_factor(self) -> tuple[np.ndarray, np.ndarray]:
         # The plain P may have lost definiteness (the reason for UD): a detector on it
