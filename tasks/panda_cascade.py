@@ -69,7 +69,7 @@ PARAMETERS: dict[str, Any] = {
     "gap": 0.05,  # gap detector threshold σ_{r+1}/σ_r
     "release_ratio": 1.0,  # detector release threshold (see estimation.detectors)
     "track_gap": 0.3,  # re-estimate the latched directions while σ_{r+1}/σ_r < this
-    "intersect_deg": 10.0,  # deg, tolerance of span(Z1) ∩ span(N2) (see _cascade_stack)
+    "intersect_deg": 10.0,  # deg, tolerance of span(Z1) ∩ span(N2) (see _build_run)
     "gain": 5.0,  # 1/s, level 1 (10 halves its lag but doubles the scatter of its null space)
     "gain2": 10.0,  # 1/s, level 2
     "damping": 20.0,  # px/rad
@@ -224,40 +224,11 @@ class CascadeRecorder(Task):
         return {k: v.copy() for k, v in self._out.items()}
 
 
-def _cascade_stack(levels: list[Task], tol_deg: float, **kwargs: Any) -> Any:
-    """A Stack whose adaptive free spaces intersect within ``tol_deg`` (see below).
-
-    ``Stack`` intersects span(Z_{k−1}) with a level's detected null space N keeping
-    only directions within ~0.08° (cos θ > 1 − 1e-6): right for exact subspaces, but
-    two *estimated* subspaces, each a few degrees off, then share fewer directions
-    than the truth (level 2 here would spare 1, not 2). The cascade needs a tolerance
-    of the order of the estimation error; the result still lies exactly in Z_{k−1},
-    so strict priority holds whatever the tolerance.
-    """
-    import math
-
-    from sparedof.resolve import Stack
-    from sparedof.resolve.free_space import intersect
-
-    cos_tol = 1.0 - math.cos(math.radians(tol_deg))
-
-    class CascadeStack(Stack):
-        def _free_space(self, Z: Any, Vt: Any, rank: int, nulls: Any) -> Any:
-            if nulls is None:
-                return super()._free_space(Z, Vt, rank, nulls)
-            F = Z
-            for N in nulls:
-                F = intersect(F, N, cos_tol=cos_tol)
-            return F if F is not None else np.eye(Vt.shape[1])
-
-    return CascadeStack(levels, **kwargs)
-
-
 def _build_run(params: dict[str, Any], solver: str) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
     from sparedof.placement import place_stereo, sensor_noise
-    from sparedof.resolve import Level
+    from sparedof.resolve import Level, Stack
     from sparedof.robot import Robot
     from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
     from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
@@ -361,9 +332,14 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         levels.insert(0, probe)
         names = (HAND, HAND2, POSTURE) + (("dither",) if params["dither"] > 0 else ())
         events = [TaskSwitch(hold, name) for name in names]
-    stack = _cascade_stack(
+    # Stack keeps span(Z1) ∩ span(N2) within 0.08° by default: right for exact subspaces,
+    # but two *estimated* null spaces, each a few degrees off, then share fewer
+    # directions than the truth (level 2 would spare 1, not 2). The tolerance must be of
+    # the order of the estimation error; the result still lies exactly in Z1, so strict
+    # priority holds whatever the tolerance.
+    stack = Stack(
         [*levels, recorder],
-        params["intersect_deg"],
+        intersect_deg=params["intersect_deg"],
         limits=[JointLimits(robot)],
         solver=solver,
         qp_solver=params["qp_solver"],
