@@ -60,10 +60,11 @@ direction's P winds up and Ĵ there learns noise slopes of about u; a ratio of
 singular values then means nothing. So, when σ̂ > 0, every judgement is made
 against u with ``confidence`` z (default 3):
 
-- a gap at r is significant only if the trailing directions T are known to be
-  small, σ_{r+1} + z·u(T) ≤ ``resolution`` · σ_r, and the last kept one is known
-  not to be, σ_r ≥ 2 z·u(v_r). The gap test itself accepts σ_{r+1} within z·u(T)
-  of 0 (a noisy estimate never shows σ_{r+1} < 0.02 σ_r);
+- a gap at r (σ_{r+1} < ``gap`` · σ_r, as noise-free) is significant only if the
+  trailing directions T are known to be small, σ_{r+1} + z·u(T) ≤ ``resolution`` ·
+  σ_r, and the last kept one is known not to be, σ_r ≥ 2 z·u(v_r). (Accepting
+  σ_{r+1} merely within z·u of 0 was tried: on the arm it called the weak real
+  σ₃ ≈ 0.07 σ₂ null, two directions instead of one);
 - a release hit must also be significant, ‖Ĵ N‖ > z·u(N): a direction whose P
   wound up while nothing moved along it shows noise there, not a rank change;
 - tracking re-estimates N only while z·u(T) < ``release_ratio`` · σ_r (a latched N
@@ -445,7 +446,7 @@ class GapDetector(Detector):
             return small < self.gap * kept
         z = self.confidence
         u = self._unc(T)
-        if not (small < self.gap * kept or small <= z * u):
+        if not small < self.gap * kept:
             return False
         return small + z * u <= self.resolution * kept and kept >= 2.0 * z * self._unc(v)
 
@@ -457,10 +458,8 @@ class GapDetector(Detector):
         along = float(np.linalg.norm(J @ N, 2))
         if not self._noisy:
             return along < self._small_ratio * float(s_keep.min())
-        z = self.confidence
-        u = self._unc(N)
-        return (along < self._small_ratio * float(s_keep.min()) or along <= z * u) and (
-            along + z * u <= self.resolution * float(s_keep.min())
+        return along < self._small_ratio * float(s_keep.min()) and (
+            along + self.confidence * self._unc(N) <= self.resolution * float(s_keep.min())
         )
 
 

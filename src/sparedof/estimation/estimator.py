@@ -70,7 +70,7 @@ PYTHON_MAX_N = 10
 #: Default ``noise_slope`` with a detector, px/rad (see JacobianEstimator).
 NOISE_SLOPE = 10.0
 #: With an estimated (not given) noise, the noise clamp of the pivots stays above this, rad⁻².
-ESTIMATED_NOISE_D_FLOOR = 1e6
+ESTIMATED_NOISE_D_FLOOR = 1e5
 #: Default ``accumulate_slope`` with a detector, px/rad.
 ACCUMULATE_SLOPE = 50.0
 

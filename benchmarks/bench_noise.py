@@ -1,0 +1,230 @@
+"""The estimator under camera noise: the paper's arm and the paper's linear plant.
+
+    python -m benchmarks.bench_noise            # from the repo root (about a minute)
+
+Tables (in the section's notes):
+
+- the paper's arm, case 2 of ``tasks/paper_4dof.py`` shortened to 20 s, for noise
+  0, 0.1, 0.2, 0.5 px and a 1 px grid, at 33 ms and 10 ms: first detection time,
+  the events, the count and the null-space angle at the end, θ₃ at the end and the
+  RMS image error. Twice: with the defaults (noise estimated online) and with the
+  estimator told the camera's noise (``noise_px``: clamp and summing on);
+- the paper's linear plant (Δx = J Δθ, J of §3.1) in the loop of
+  ``tests/test_estimation_noise.py`` with its slow joint excitation, seeds 0-3;
+- the information along the true null direction that the arm's closed loop supplies
+  within the estimator's memory, against what the confidence gate needs.
+
+Timed rows: one estimator step (UD + J update + gap detector, n = 4, m = 8) with
+the noise machinery idle (noise-free data) and busy (noisy data, noise given).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.harness import Bench
+from sparedof.estimation import JacobianEstimator
+
+ROOT = Path(__file__).resolve().parents[1]
+SENSORS = [("0", 0.0, 0.0), ("0.1 px", 0.1, 0.0), ("0.2 px", 0.2, 0.0), ("0.5 px", 0.5, 0.0)]
+SENSORS += [("1 px grid", 0.0, 1.0)]
+
+
+def arm_run(dt: float, noise: float, quant: float, told: bool, duration: float = 20.0) -> dict:
+    """Case 2 of the paper's scenario; ``told``: the servo's estimator gets ``noise_px``."""
+    from sparedof.features import paper_rig
+    from sparedof.report import summarize_run
+    from sparedof.scenario import load_scenario
+
+    sf = load_scenario(ROOT / "tasks" / "paper_4dof.py")
+    params = {"case": "2", "dt": dt, "duration": duration, "noise_px": noise}
+    params["quantize_px"] = quant
+    run = sf.build(params).runs[0]
+    servo = next(t for t in run.simulation.tasks if t.name == "servo")
+    if told:
+        n = servo.n
+        servo.estimator = JacobianEstimator(
+            100.0 * np.vstack([np.eye(n), np.eye(n)]),
+            rho=0.8,
+            P0=np.eye(n),
+            detector="gap",
+            gap=0.02,
+            noise_px=max(math.sqrt(noise**2 + quant**2 / 12.0), 1e-12),
+        )
+    H: list[np.ndarray] = []
+    update = servo.estimator.update
+
+    def recording(dtheta: Any, dx: Any) -> bool:
+        H.append(np.array(dtheta, dtype=float))
+        return bool(update(dtheta, dx))
+
+    servo.estimator.update = recording  # type: ignore[method-assign]
+    log = run.execute(progress=False)
+    s = summarize_run(log)
+    red = s["redundancy"]
+    # information along the true null direction per 5 steps (ρ = 0.8 remembers ~5)
+    rig = paper_rig()
+    info = []
+    for k, h in enumerate(H):
+        _, _, Vt = np.linalg.svd(rig.features.jacobian(log.q[min(k, len(log.q) - 1)]))
+        info.append(float(Vt[-1] @ h) ** 2)
+    win = np.convolve(np.array(info), np.ones(5), "valid") if len(info) >= 5 else np.zeros(1)
+    return {
+        "first": red["first_detection_s"],
+        "events": [(e["kind"][0], round(e["t"], 2), e["k"]) for e in red["events"]],
+        "count": red["count"],
+        "angle": red["null_angle_deg"],
+        "theta3": s["theta3_final"],
+        "rms": s["rms_image_error_px"],
+        "noise_est": float(servo.estimator.noise),
+        "info_median": float(np.median(win)),
+        "info_p95": float(np.percentile(win, 95)),
+    }
+
+
+def _fmt(x: float | None, digits: int = 2, unit: str = "") -> str:
+    return "–" if x is None else f"{x:.{digits}f}{unit}"
+
+
+def arm_table() -> str:
+    lines = [
+        "| dt | sensor | estimator | first detection | events | count | angle to null | "
+        "θ₃ end (rad) | RMS image error | noise estimate |",
+        "|---|---|---|---:|---|---:|---:|---:|---:|---:|",
+    ]
+    info_lines = []
+    for dt in (0.033, 0.01):
+        for label, noise, quant in SENSORS:
+            for told in (False, True):
+                if told and noise == 0.0 and quant == 0.0:
+                    continue
+                r = arm_run(dt, noise, quant, told)
+                ev = " ".join(f"{k}{t}s/k{c}" for k, t, c in r["events"][:4])
+                ev += " …" if len(r["events"]) > 4 else ""
+                lines.append(
+                    f"| {dt * 1000:.0f} ms | {label} | {'noise given' if told else 'defaults'} | "
+                    f"{_fmt(r['first'], 2, ' s')} | {ev or 'none'} | {r['count']} | "
+                    f"{_fmt(r['angle'], 1, '°')} | {r['theta3']:.3f} | {r['rms']:.1f} px | "
+                    f"{r['noise_est']:.3f} px |"
+                )
+                if not told and noise > 0.0:
+                    need = (3.0 * math.sqrt(2 * 8) * noise / (0.2 * 80.0)) ** 2
+                    info_lines.append(
+                        f"| {dt * 1000:.0f} ms | {label} | {r['info_median']:.1e} | "
+                        f"{r['info_p95']:.1e} | {need:.1e} |"
+                    )
+                print(lines[-1], flush=True)
+    info = [
+        "",
+        "Excitation along the true null direction n that the arm's closed loop gives the "
+        "estimator before anything is spared: Σ (nᵀΔθ)² over 5 consecutive updates (ρ = 0.8 "
+        "remembers about 5), rad², against what the gate needs for a null direction at "
+        "σ₃ ≈ 80 px/rad, about (z √(2m) σ / (resolution · σ₃))² (z = 3, m = 8, "
+        "resolution 0.2; with wind-up the need is larger).",
+        "",
+        "| dt | sensor | median | 95th percentile | needed |",
+        "|---|---|---:|---:|---:|",
+        *info_lines,
+    ]
+    return "\n".join(lines + info)
+
+
+def linear_table() -> str:
+    sys.path.insert(0, str(ROOT / "tests"))
+    from test_estimation_detect import J0_PAPER, J_PAPER, max_angle_deg, null_space
+    from test_estimation_noise import SENSORS as LIN
+    from test_estimation_noise import noisy_loop, sensor_variance
+
+    lines = [
+        "| dt | sensor | seed | first detection | angle then | events | angle at 12 s |",
+        "|---|---|---:|---:|---:|---|---:|",
+    ]
+    ns = null_space(J_PAPER)
+    for dt in (0.033, 0.01):
+        for label, (noise, quant) in LIN.items():
+            for seed in range(4):
+                est = JacobianEstimator(
+                    J0_PAPER,
+                    rho=0.8,
+                    detector="gap",
+                    noise_px=math.sqrt(sensor_variance(noise, quant)),
+                )
+                noisy_loop(est, J_PAPER, dt, 12.0, noise, quant, probe=0.2, seed=seed)
+                det = [e for e in est.detections if e.kind == "detect"]
+                kinds = " ".join(f"{e.kind[0]}{e.step}" for e in est.detections) or "none"
+                first = det[0] if det else None
+                end = max_angle_deg(est.redundant_directions, ns) if est.rank == 3 else None
+                a0 = None if first is None else max_angle_deg(first.directions, ns)
+                lines.append(
+                    f"| {dt * 1000:.0f} ms | {label} | {seed} | "
+                    f"{'–' if first is None else f'update {first.step}'} | "
+                    f"{_fmt(a0, 2, '°')} | {kinds} | {_fmt(end, 2, '°')} |"
+                )
+    return "\n".join(lines)
+
+
+def step_timer(noisy: bool) -> Any:
+    rng = np.random.default_rng(0)
+    J = rng.normal(size=(8, 4)) * 1000.0
+    H = rng.normal(size=(2048, 4)) * 1e-2
+    X = H @ J.T + (0.3 * rng.normal(size=(2048, 8)) if noisy else 0.0)
+    kw = {"noise_px": 0.3} if noisy else {}
+    proto = JacobianEstimator(100.0 * np.vstack([np.eye(4)] * 2), rho=0.8, detector="gap", **kw)
+    state = {"i": 0, "est": proto.copy()}
+
+    def step() -> None:
+        i = state["i"] = (state["i"] + 1) & 2047
+        if not i:
+            state["est"] = proto.copy()
+        state["est"].update(H[i], X[i])
+
+    return step
+
+
+def main() -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    arm = arm_table()
+    lin = linear_table()
+    notes = (
+        "**The paper's arm** (case 2 of `tasks/paper_4dof.py`, 20 s instead of 50, "
+        "gap detector, its probe 0.05 rad/s): *defaults* = the scenario as it is "
+        "(noise estimated online); *noise given* = its estimator replaced by the same "
+        "one with `noise_px` = the sensor's σ (√(σ² + step²/12) for the grid). Angle: "
+        "largest principal angle to the true null space at the end. Events: d/r = "
+        "detect/release at time, k directions.\n\n"
+        + arm
+        + "\n\nBefore this work (commit 76648c1, same runs): 33 ms: 0.1 px detected at "
+        "11.7 s, released at 14.2 s; 0.2 px three directions at 6.4 s (RMS 148 px); "
+        "0.5 px three at 6.8 s (RMS 70 px); 1 px grid nothing. 10 ms: 0.1 px three "
+        "directions at 1.9 s; 0.2 px three at 1.75 s; 0.5 px one at 2.0 s then three "
+        "at 10 s (RMS 191 px); 1 px grid two at 1.75 s. Noise-free: 2.67 s, 0.91° "
+        "(33 ms) and 1.31 s, 0.18° (10 ms), unchanged now.\n\n"
+        "**The paper's linear plant** (the loop of `tests/test_estimation_noise.py`: "
+        "DLS on the estimate tracking a target in the range of J, plus a slow joint "
+        "excitation of 0.2 rad sinusoids near 0.5 Hz; estimator told the noise). "
+        "Update counts, not times: under noise the estimator sums steps.\n\n" + lin
+    )
+    bench = Bench("noise", "Estimator under noise: detection with camera noise", notes)
+    bench.time(
+        "UD + gap detector, noise-free data",
+        step_timer(False),
+        group="step, n = 4, m = 8",
+        baseline=True,
+    )
+    bench.time(
+        "UD + gap detector, 0.3 px noise, noise_px given",
+        step_timer(True),
+        group="step, n = 4, m = 8",
+        note="clamp and summing active",
+    )
+    bench.write()
+
+
+if __name__ == "__main__":
+    main()
