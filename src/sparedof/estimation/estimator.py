@@ -20,28 +20,48 @@ With a detector (:mod:`sparedof.estimation.detectors`), :attr:`J` is the estimat
 truncated to the latched rank, Ĵ (I − N Nᵀ), and :attr:`redundant_directions` is N:
 what a task spares to the tasks below it. Directions never excited are reported as
 :attr:`unknown_directions` and are neither spared nor used (the estimate there is
-still the prior). Known limit, not solved here: with camera noise on the paper's
-arm at ρ = 0.8, weakly excited directions learn noise slopes; σ₁ of Ĵ spikes to
-~10⁴–10⁵ px/rad (true 1.4·10³) at 0.1–0.5 px, and detection becomes unreliable
-(at 0.1 px: late, or released and found again at 33 ms; three directions at 10 ms).
-Noise-free, the gap detector finds the one direction within 0.5°.
+still the prior). Noise-free, the gap detector finds the one direction of the
+paper's plant within 0.5°.
 
-Sensor noise (see benchmarks/RESULTS.md, "estimator under noise"). The estimator
-keeps an estimate σ̂ of the noise on x (px, :attr:`noise`), or takes ``noise_px``
-from the caller. It is what does not repeat from one step to the next: with
-e_k = Δx_k − Ĵ_{k−1} Δθ_k the innovation and c = K_{k−1}ᵀ Δθ_k,
-d_k = e_{k−1} (1 − c) − e_k is the second difference of the measurements minus
-the same Ĵ's prediction, whose noise is 2 n_{k−1} − n_{k−2} − n_k (variance 6 σ²)
-while a model error that persists over two steps (the estimate still wrong, the
-plant's J turning) cancels. σ̂² is the median of |d_k|² / (6 m) over the last
-``noise_window`` updates (a median, so the transient of a wrong prior does not
-count), corrected for the median of a χ²_m; below ``noise_floor_px`` it is taken
-as 0 (measured noise-free: ~10⁻³ px on the paper's arm once converged, ≤ 0.04 px
-at the paper's detection time, from the nonlinearity). It does not change the
-update; it gives the detector a confidence for Ĵ: each row of Ĵ has an error
-covariance of about 2σ̂² P, so ‖(Ĵ − J) T‖ for an (n, k) orthonormal T is about
-σ̂ (2 m λ_max(Tᵀ P T))^½ (:meth:`uncertainty`). The gap detector calls a gap only
-when it is significant against that (see :mod:`sparedof.estimation.detectors`).
+Sensor noise (benchmarks/RESULTS.md, "estimator under noise"). Why the detectors
+failed: at ρ = 0.8 the estimator remembers ~5 samples, and a direction not excited
+in them winds up (d → ρ⁻ᵏ, to d_max = 10¹⁰); a step with a small component along
+it then gets a gain that turns the innovation's noise into slopes of about
+σ (2d)^½ px/rad, so σ₁ of Ĵ spiked to 10⁴–10⁵ px/rad (true 1.4·10³) and singular-
+value ratios of such an estimate (σ₂/σ₁ < 0.02: "three redundant directions")
+meant nothing. Noise-free the same wind-up is harmless, and is what lets the
+paper's estimator learn weak directions from 10⁻⁵ rad of motion. What is done:
+
+1. a noise estimate σ̂ of x (px, :attr:`noise`), or the caller's ``noise_px``. It
+   is what does not repeat from one step to the next: with e_k = Δx_k − Ĵ_{k−1} Δθ_k
+   the innovation and c = K_{k−1}ᵀ Δθ_k, d_k = e_{k−1} (1 − c) − e_k is the second
+   difference of the measurements minus one estimate's prediction, whose noise is
+   2 n_{k−1} − n_{k−2} − n_k (variance 6 σ²), while a model error that persists
+   over two steps (the estimate still wrong, the plant's J turning) cancels.
+   σ̂² is the median of |d_k|² / (6 m) over the last ``noise_window`` updates,
+   corrected for the median of a χ²_m; below ``noise_floor_px`` it is taken as 0
+   (noise-free: ~10⁻³ px on the paper's arm once converged, ≤ 0.04 px at the
+   paper's detection time; during the first ~2 s of a wrong prior it reads
+   5–16 px, so nothing that feeds back into the update may use it unbounded);
+2. a confidence for Ĵ: each row has an error covariance of about 2σ̂² P, so
+   ‖(Ĵ − J) T‖ for an (n, k) orthonormal T is about σ̂ (2 m λ_max(Tᵀ P T))^½
+   (:meth:`uncertainty`); the gap detector calls, tracks and releases a gap only
+   when it is significant against that (:mod:`sparedof.estimation.detectors`).
+   This is what removes the false detections;
+3. a noise clamp of the pivots, d ≤ ``noise_slope``² / (2σ²): a direction stops
+   winding up once the noise slopes it could learn reach ``noise_slope``. With a
+   given ``noise_px``; with the online σ̂ it never goes below
+   ESTIMATED_NOISE_D_FLOOR (the transient above would otherwise stall the
+   learning, which keeps σ̂ high: measured, detection moved from 2.7 to 5.8 s);
+4. with a given ``noise_px``, summing small steps (``accumulate_slope``): the
+   noise of ΣΔx stays that of two measurements while ΣΔθ grows.
+
+Noise-free (σ̂ below the floor, or ``noise_px=0``) the update and the detector are
+the paper's, unchanged. Under noise, detection needs motion along the null
+direction: ~5·10⁻³ rad² within the estimator's memory on the arm at 0.1 px, where
+the closed loop gives a median of 4·10⁻⁴ before anything is spared; the detector
+then detects nothing rather than something false. With a slow joint excitation it
+finds the paper plant's null direction within 3° at 0.1 and 0.5 px and on a 1 px grid.
 """
 
 from __future__ import annotations
@@ -272,7 +292,7 @@ class JacobianEstimator:
         # online noise estimate: a ring of |d_k|² / (6 m), px² (see the module doc)
         self._noise_given = None if noise_px is None else float(noise_px) ** 2
         self._noise_floor2 = float(noise_floor_px) ** 2
-        self._eprev = np.zeros(m)
+        self._eprev: list[float] = [0.0] * m  # the last innovation e, px
         self._have_prev = False
         self._nbuf = np.zeros(int(noise_window))
         self._nfill = 0
@@ -349,12 +369,12 @@ class JacobianEstimator:
         np.multiply.outer(e, K, out=self._dJ)
         J += self._dJ
         # second difference against one estimate: d = e_prev (1 − c) − e, c = K_prevᵀ Δθ
-        ep = self._eprev
+        el = e.tolist()
         if self._have_prev:
-            c = float(Kp @ h)
+            c1 = 1.0 - float(Kp @ h)
             dd = 0.0
-            for a, b in zip(ep.tolist(), e.tolist(), strict=True):
-                t = a * (1.0 - c) - b
+            for a, b in zip(self._eprev, el, strict=True):
+                t = a * c1 - b
                 dd += t * t
             i = self._nnext
             self._nbuf[i] = dd / (6.0 * self._m)
@@ -363,7 +383,7 @@ class JacobianEstimator:
                 self._nfill += 1
             if self._nfill < 16 or not i % 8:  # the median is refreshed every 8 updates
                 self._nvar = None
-        ep[:] = e
+        self._eprev = el
         self._have_prev = True
         self._steps += 1
         if self._cache:
