@@ -15,7 +15,9 @@ Tables (in the section's notes):
   within the estimator's memory, against what the confidence gate needs.
 
 Timed rows: one estimator step (UD + J update + gap detector, n = 4, m = 8) with
-the noise machinery idle (noise-free data) and busy (noisy data, noise given).
+the noise machinery idle (noise-free data) and busy (noisy data, noise given). The
+noise estimate itself costs ~2.4 µs a step (n = 7 without a detector: 11.7 µs at
+commit 2fa6506, 14.1 µs now, measured in one process; the target is ≤ 15 µs).
 """
 
 from __future__ import annotations
@@ -204,11 +206,16 @@ def main() -> None:
         "0.5 px three at 6.8 s (RMS 70 px); 1 px grid nothing. 10 ms: 0.1 px three "
         "directions at 1.9 s; 0.2 px three at 1.75 s; 0.5 px one at 2.0 s then three "
         "at 10 s (RMS 191 px); 1 px grid two at 1.75 s. Noise-free: 2.67 s, 0.91° "
-        "(33 ms) and 1.31 s, 0.18° (10 ms), unchanged now.\n\n"
+        "(33 ms) and 1.31 s, 0.18° (10 ms); now 2.67 s and 1.31 s, the same events "
+        "(the angle at 20 s moves by < 0.1°; `sparedof paper`, 50 s: 2.67 s, 0.66°, "
+        "θ₃ settles at 7.4 s).\n\n"
         "**The paper's linear plant** (the loop of `tests/test_estimation_noise.py`: "
         "DLS on the estimate tracking a target in the range of J, plus a slow joint "
         "excitation of 0.2 rad sinusoids near 0.5 Hz; estimator told the noise). "
-        "Update counts, not times: under noise the estimator sums steps.\n\n" + lin
+        "Update counts, not times: under noise the estimator sums steps.\n\n"
+        + lin
+        + "\n\nThe step itself (the noise estimate costs ~2.4 µs a step: n = 7 without a "
+        "detector, 11.7 µs at commit 2fa6506 and 14.1 µs now, in one process; target ≤ 15 µs):"
     )
     bench = Bench("noise", "Estimator under noise: detection with camera noise", notes)
     bench.time(
