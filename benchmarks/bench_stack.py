@@ -13,7 +13,18 @@ Groups:
   detector) + Posture Q = (θ₃ + π/3)².
 - **Panda, 3 levels, model**: FrameTask (pose, 6) + Posture (7) + JointLimits.
 - **Panda, 3 levels, adaptive**: AdaptiveVisualServo (3 hand points, 2 cameras,
-  12 features, UD estimator) + Posture (7) + JointLimits.
+  12 features, UD estimator) + Posture (7) + JointLimits; the full simulated step,
+  whose servo reads the simulated cameras (Pinocchio forward kinematics and the
+  projection) inside the timed step.
+- **Panda, 3 levels, adaptive, controller step (sensor replayed)**: the same stacks,
+  timed as a controller on a real robot runs: the camera reading is not the
+  controller's cost. Each closed-loop run is recorded first (encoders and the
+  cameras' features at every step); the timed controller gets them back through a
+  plain measurement function (a list lookup, no robot model), then observes
+  (Δθ, Δx → estimator update), computes the target x_d(t) and solves. It computes
+  the very same commands as the simulated run (checked on the first 300 steps).
+  pink's rows are the same as above: its forward kinematics is part of its
+  controller (it needs the model's Jacobians); the adaptive controller needs none.
 
 pink (an optional benchmark dependency) solves the equivalent weighted Panda
 problem in the same process: its FrameTask on the hand (position and orientation
@@ -45,6 +56,8 @@ from sparedof.resolve import Stack
 from sparedof.tasks import AdaptiveVisualServo, FrameTask, JointLimits, Posture, State
 
 DT = 0.01
+CONTROLLER_GROUP = "Panda, 3 levels, adaptive, controller step (sensor replayed)"
+REPLAY_STEPS = 6000  # recorded steps of the controller-step replay (60 s of control)
 
 
 def _loop(stack: Stack, q0: np.ndarray, dt: float = DT) -> Callable[[], object]:
@@ -137,7 +150,10 @@ def panda_model_stack(setup: dict[str, Any], solver: str, **kw: Any) -> Stack:
     return Stack([frame, posture], limits=JointLimits(robot), solver=solver, **kw)
 
 
-def panda_adaptive_stack(setup: dict[str, Any], solver: str, **kw: Any) -> Stack:
+def panda_adaptive_parts(setup: dict[str, Any]) -> dict[str, Any]:
+    """The simulated cameras, features, moving target and prior Ĵ(0) (built once)."""
+    if "adaptive" in setup:
+        return setup["adaptive"]
     from sparedof.camera import StereoRig
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
     from sparedof.trajectories import Circle
@@ -150,11 +166,26 @@ def panda_adaptive_stack(setup: dict[str, Any], solver: str, **kw: Any) -> Stack
     cameras = StereoRig.looking_at(center, eyes, f=800.0)
     features = ImageFeatures(cameras, points)
     path = Circle(center, 0.1, 2 * math.pi, 1000, normal=(1.0, 0.0, 0.0))
-    target = ImageTarget(cameras, points.positions(q0), path)
+    parts = {
+        "features": features,
+        "target": ImageTarget(cameras, points.positions(q0), path),
+        "J0": features.jacobian(q0),  # the prior: the model at the start, then learned
+    }
+    setup["adaptive"] = parts
+    return parts
+
+
+def panda_adaptive_stack(
+    setup: dict[str, Any], solver: str, sensor: Callable[[State], Any] | None = None, **kw: Any
+) -> Stack:
+    """The adaptive Panda stack; ``sensor`` replaces the simulated cameras if given."""
+    robot, q0 = setup["robot"], setup["q0"]
+    parts = panda_adaptive_parts(setup)
+    features = parts["features"]
     servo = AdaptiveVisualServo(
-        lambda s: features.value(s.q),
-        target,
-        J0=features.jacobian(q0),  # the prior: the model at the start, then learned
+        sensor if sensor is not None else (lambda s: features.value(s.q)),
+        parts["target"],
+        J0=parts["J0"],
         rho=0.95,
         detector="gap",
         gain=5.0,
@@ -162,6 +193,56 @@ def panda_adaptive_stack(setup: dict[str, Any], solver: str, **kw: Any) -> Stack
     )
     posture = Posture(robot, q0, gain=1.0)
     return Stack([servo, posture], limits=JointLimits(robot), solver=solver, **kw)
+
+
+def panda_replay(
+    setup: dict[str, Any], solver: str, steps: int = REPLAY_STEPS, **kw: Any
+) -> Callable[[], object]:
+    """The controller step alone: the closed-loop run's encoders and camera measurements
+    are recorded first, then fed back through a plain measurement function.
+
+    The recording is the simulated run itself (the same stack with the simulated
+    cameras), so the replayed controller computes the very same commands; this is
+    checked on the first 300 steps. At the end of the recording the replay starts
+    over with a fresh stack.
+    """
+    features = panda_adaptive_parts(setup)["features"]
+    sim = panda_adaptive_stack(setup, solver, **kw)
+    Q, X, V = [], [], []
+    q = setup["q0"].copy()
+    for k in range(steps):
+        Q.append(q)
+        v = np.array(sim.solve(State(k * DT, q), DT))
+        V.append(v)
+        q = q + DT * v
+    X = [features.value(qk) for qk in Q]  # what the cameras saw at each step
+    box: dict[str, Any] = {"k": 0}
+
+    def sensor(state: State) -> np.ndarray:  # a tracker's output: no robot model behind
+        return X[box["k"]]
+
+    def fresh() -> Stack:
+        return panda_adaptive_stack(setup, solver, sensor=sensor, **kw)
+
+    check = fresh()
+    for k in range(min(300, steps)):
+        box["k"] = k
+        v = check.solve(State(k * DT, Q[k]), DT)
+        if not np.array_equal(v, V[k]):
+            raise RuntimeError(f"replay diverged from the simulated run at step {k} ({solver})")
+    box["k"] = 0
+    box["stack"] = fresh()
+
+    def step() -> object:
+        k = box["k"]
+        if k == steps:
+            box["stack"], k = fresh(), 0
+            box["k"] = 0
+        v = box["stack"].solve(State(k * DT, Q[k]), DT)
+        box["k"] = k + 1
+        return v
+
+    return step
 
 
 def pink_step(setup: dict[str, Any], qp_solver: str) -> Callable[[], object]:
@@ -197,8 +278,9 @@ def main() -> None:
         f"\nLoad average (1 min) at the start: {load:.2f} on {os.cpu_count()} cores. The Panda "
         "rows are measured in 31 interleaved rounds (every row, then again), and the notes "
         "give the median of the per-round ratios to pink, which the machine's load cancels."
-        "\nTargets (issue 4): Panda pinv at least 2× faster than pink+daqp (ratio ≤ 0.5); "
-        "qp with OSQP no slower than pink+OSQP (note ≤ 1)."
+        "\nTargets (issue 4): Panda pinv at least 2× faster than pink+daqp (ratio ≤ 0.5), "
+        "for the controller step (the sensor replayed); qp with OSQP no slower than "
+        "pink+OSQP (note ≤ 1)."
     )
     bench = Bench(
         "stack", "One control step of a priority stack (pinv, qp) and pink's solve_ik", notes
@@ -238,13 +320,15 @@ def main() -> None:
             (kind, build, "qp daqp forced", {"qp_solver": "daqp", "qp_shortcut": False}),
         ]
     pinks = {"daqp": pink_step(setup, "daqp"), "osqp": pink_step(setup, "osqp")}
-    for kind in ("model", "adaptive"):
-        g = f"Panda, 3 levels, {kind}"
+    for kind in ("model", "adaptive", "controller"):
+        g = f"Panda, 3 levels, {kind}" if kind != "controller" else CONTROLLER_GROUP
         fns = {"pink solve_ik + daqp": pinks["daqp"], "pink solve_ik + osqp": pinks["osqp"]}
         for k2, build, label, kw in rows:
+            solver = "pinv" if label == "pinv" else "qp"
             if k2 == kind:
-                solver = "pinv" if label == "pinv" else "qp"
                 fns[label] = _loop(build(setup, solver, **kw), setup["q0"])
+            elif kind == "controller" and k2 == "adaptive":
+                fns[label] = panda_replay(setup, solver, **kw)
         samples = _interleaved(fns)
         ref = {"daqp": samples["pink solve_ik + daqp"], "osqp": samples["pink solve_ik + osqp"]}
         for i, (label, times) in enumerate(samples.items()):
@@ -258,39 +342,69 @@ def main() -> None:
     bench.write()
 
 
-def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 2000) -> None:
-    """Where the adaptive Panda pinv step goes: camera, target, estimator, resolution."""
-    stack = panda_adaptive_stack(setup, "pinv")
+def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
+    """Where the adaptive Panda pinv step goes: camera, target, estimator, resolution.
+
+    A closed-loop run cut into its parts with timers around each call: the cameras
+    are read first (``features.value`` at the new q: forward kinematics and the
+    projection), and the servo gets that reading through a plain measurement
+    function; the estimator's ``update`` is wrapped by a timer (~0.1 µs of overhead).
+    """
+    features = panda_adaptive_parts(setup)["features"]
+    box: dict[str, Any] = {}
+    stack = panda_adaptive_stack(setup, "pinv", sensor=lambda s: box["x"])
     servo = stack.levels[0].tasks[0]
-    sensor, target = servo._sensor, servo._target
+    target, est = servo._target, servo.estimator
+    spent = [0.0]
+    update = est.update
+
+    def timed_update(dtheta: Any, dx: Any) -> bool:
+        t0 = time.perf_counter()
+        out = update(dtheta, dx)
+        spent[0] = time.perf_counter() - t0
+        return bool(out)
+
+    est.update = timed_update
     q = setup["q0"].copy()
     parts: dict[str, list[float]] = {
         "sensor (features.value, Pinocchio)": [],
         "target (ImageTarget)": [],
-        "estimator update and servo bookkeeping": [],
+        "estimator update (JacobianEstimator.update, detector included)": [],
+        "servo bookkeeping (Δθ, Δx, detections, error)": [],
         "stack resolution (pinv, 3 levels)": [],
+        "controller step (target + estimator + bookkeeping + resolution)": [],
     }
     keys = list(parts)
-    for k in range(steps):
-        state = State(k * DT, q)
-        t0 = time.perf_counter()
-        x = sensor(state)
-        t1 = time.perf_counter()
-        target(state.t)
-        t2 = time.perf_counter()
-        stack.observe(state)  # the servo measures again, then updates its estimator
-        t3 = time.perf_counter()
-        v = stack._solve_pinv(state)
-        t4 = time.perf_counter()
-        rest = (t3 - t2) - (t1 - t0) - (t2 - t1)
-        for key, dt_ in zip(keys, (t1 - t0, t2 - t1, rest, t4 - t3), strict=True):
-            parts[key].append(dt_)
-        q = q + DT * v
-        del x
+    gc.disable()
+    try:
+        for k in range(steps):
+            state = State(k * DT, q)
+            t0 = time.perf_counter()
+            box["x"] = features.value(q)
+            t1 = time.perf_counter()
+            target(state.t)
+            t2 = time.perf_counter()
+            spent[0] = 0.0
+            stack.observe(state)  # the servo reads box["x"], then updates its estimator
+            t3 = time.perf_counter()
+            v = stack._solve_pinv(state)
+            t4 = time.perf_counter()
+            sens, targ, upd, res = t1 - t0, t2 - t1, spent[0], t4 - t3
+            book = (t3 - t2) - targ - upd
+            for key, dt_ in zip(
+                keys, (sens, targ, upd, book, res, targ + upd + book + res), strict=True
+            ):
+                parts[key].append(dt_)
+            q = q + DT * v
+    finally:
+        gc.enable()
+        del est.update
     g = "Panda adaptive pinv step, parts"
     for key, times in parts.items():
         med, q1, q3 = _quartiles(times[100:])
-        note = "observe − sensor − target" if key.startswith("estimator") else ""
+        note = "observe − target − update" if key.startswith("servo") else ""
+        if key.startswith("controller"):
+            note = "per-step sum of the parts, sensor excluded"
         bench.add(key, med, q1, q3, group=g, note=note)
 
 

@@ -488,6 +488,94 @@ class PinholeCamera:
         return f"PinholeCamera({self.name!r}, f=({self.fx}, {self.fy}), {size}, {where})"
 
 
+class _FixedProjector:
+    """The pixels of world points in several fixed cameras, for the control loop.
+
+    Each camera is one affine map, [z·u, z·v, z] = M p + c with M = K Rᵀ and
+    c = −M t (K the intrinsics, (R, t) world_T_camera; z is the depth, m), built
+    once from the cameras as they are at construction. A few points run as plain
+    floats (numpy's per-call overhead dominates there), many as one matrix product.
+
+    Args:
+        cameras: fixed cameras (the caller checks that none is attached).
+    """
+
+    #: Up to this many (camera, point) pairs, the projection runs on plain floats.
+    PY_MAX = 16
+
+    def __init__(self, cameras: Sequence[PinholeCamera]) -> None:
+        blocks = []
+        for cam in cameras:
+            M = cam.K @ cam._R.T
+            blocks.append(np.column_stack([M, -(M @ cam._t)]))
+        A = np.vstack(blocks)  # (3C, 4)
+        self.n_cameras = len(blocks)
+        self._rows: list[list[float]] = [b.ravel().tolist() for b in blocks]
+        self._MT = np.ascontiguousarray(A[:, :3].T)  # (3, 3C)
+        self._c = np.ascontiguousarray(A[:, 3])
+
+    def pixels(self, points: list[list[float]]) -> np.ndarray | None:
+        """x (2·C·P,), px, camera-major, then point, then (u, v); None if a point is at
+        depth <= MIN_DEPTH in some camera (the caller raises its own error).
+
+        Args:
+            points: P world points as [x, y, z] lists, m.
+        """
+        if self.n_cameras * len(points) > self.PY_MAX:
+            return self._pixels_numpy(np.array(points, dtype=float))
+        out: list[float] = []
+        for a0, a1, a2, a3, b0, b1, b2, b3, d0, d1, d2, d3 in self._rows:
+            for x, y, z in points:
+                w = d0 * x + d1 * y + d2 * z + d3
+                if w <= MIN_DEPTH:  # behind (NaN passes, as NaN pixels)
+                    return None
+                out.append((a0 * x + a1 * y + a2 * z + a3) / w)
+                out.append((b0 * x + b1 * y + b2 * z + b3) / w)
+        return np.array(out)
+
+    def _pixels_numpy(self, P: np.ndarray) -> np.ndarray | None:
+        H = P.dot(self._MT)
+        H += self._c
+        return self._divide(H)
+
+    def _divide(self, H: np.ndarray) -> np.ndarray | None:
+        Hr = H.reshape(H.shape[0], self.n_cameras, 3)
+        z = Hr[:, :, 2]
+        if (z <= MIN_DEPTH).any():
+            return None
+        x: np.ndarray = (Hr[:, :, :2] / z[:, :, None]).transpose(1, 0, 2).ravel()
+        return x
+
+    def prepare(self, points: np.ndarray) -> Any:
+        """The affine images M p + c of fixed points (P, 3), m, for :meth:`pixels_shifted`."""
+        H = np.asarray(points, dtype=float).dot(self._MT) + self._c  # (P, 3C)
+        if self.n_cameras * len(H) > self.PY_MAX:
+            return H
+        C = self.n_cameras
+        return [[tuple(row[3 * c : 3 * c + 3]) for row in H.tolist()] for c in range(C)]
+
+    def pixels_shifted(self, prepared: Any, shift: Sequence[float]) -> np.ndarray | None:
+        """The pixels of the prepared points all translated by ``shift`` (3,), m (as
+        :meth:`pixels`): M (p + s) + c = (M p + c) + M s, so M s once per camera."""
+        sx, sy, sz = shift
+        if isinstance(prepared, np.ndarray):
+            return self._divide(prepared + np.array([sx, sy, sz]).dot(self._MT))
+        out: list[float] = []
+        for (a0, a1, a2, _, b0, b1, b2, _, d0, d1, d2, _), pts in zip(
+            self._rows, prepared, strict=True
+        ):
+            mu = a0 * sx + a1 * sy + a2 * sz
+            mv = b0 * sx + b1 * sy + b2 * sz
+            mz = d0 * sx + d1 * sy + d2 * sz
+            for hu, hv, hz in pts:
+                w = hz + mz
+                if w <= MIN_DEPTH:
+                    return None
+                out.append((hu + mu) / w)
+                out.append((hv + mv) / w)
+        return np.array(out)
+
+
 class StereoRig(tuple[PinholeCamera, ...]):
     """A tuple of fixed cameras (two or more) looking at one target."""
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.camera import MIN_DEPTH, PinholeCamera, StereoRig
+from sparedof.camera import MIN_DEPTH, PinholeCamera, StereoRig, _FixedProjector
 from sparedof.errors import ConfigurationError, NotVisibleError, ShapeError, check_finite
 from sparedof.robot import Robot
 from sparedof.trajectories import Circle, Path
@@ -71,6 +71,7 @@ class FramePoints:
         self.offsets: np.ndarray = off
         self._ids = ids
         self._zero = [not np.any(o) for o in off]
+        self._off_l: list[list[float]] = off.tolist()  # plain floats for the hot path
         self.names: list[str] = (
             list(names)
             if len(set(names)) == len(names) and all(self._zero)
@@ -85,9 +86,28 @@ class FramePoints:
         return self._positions(self.robot.check_q(q))
 
     def _positions(self, q: np.ndarray) -> np.ndarray:
-        out = np.empty((len(self.frames), 3))
-        for i, fid in enumerate(self._ids):
-            out[i] = self.robot._point(q, fid, None if self._zero[i] else self.offsets[i])
+        return np.array(self._point_rows(q))
+
+    def _point_rows(self, q: np.ndarray) -> list[list[float]]:
+        """World positions at a checked ``q`` as [x, y, z] lists, m: one forward
+        kinematics and one placement per distinct frame, then plain floats
+        (a few points: cheaper than numpy's per-call overhead)."""
+        out = []
+        for H, o, zero in zip(
+            self.robot._frame_rows(q, self._ids), self._off_l, self._zero, strict=True
+        ):
+            r0, r1, r2 = H[0], H[1], H[2]
+            if zero:
+                out.append([r0[3], r1[3], r2[3]])
+                continue
+            ox, oy, oz = o
+            out.append(
+                [
+                    r0[3] + (r0[0] * ox + r0[1] * oy + r0[2] * oz),
+                    r1[3] + (r1[0] * ox + r1[1] * oy + r1[2] * oz),
+                    r2[3] + (r2[0] * ox + r2[1] * oy + r2[2] * oz),
+                ]
+            )
         return out
 
     def jacobians(self, q: Any) -> np.ndarray:
@@ -141,6 +161,9 @@ class ImageFeatures:
         self.robot = points.robot
         self.size = 2 * len(cams) * len(points)
         self.labels = [f"{c.name}/{p}/{a}" for c in cams for p in points.names for a in ("u", "v")]
+        # fixed cameras (the usual rig): one affine map each, built once
+        fixed = all(c.robot is None for c in cams)
+        self._projector = _FixedProjector(cams) if fixed else None
 
     @property
     def n(self) -> int:
@@ -162,7 +185,14 @@ class ImageFeatures:
             NotVisibleError: a point is behind a camera.
         """
         qv = self.robot.check_q(q)
-        P = self.points._positions(qv)
+        if self._projector is not None:
+            rows = self.points._point_rows(qv)
+            out = self._projector.pixels(rows)
+            if out is not None:
+                return out
+            P = np.array(rows)  # a point is behind a camera: the loop below names it
+        else:
+            P = self.points._positions(qv)
         x = np.empty(self.size)
         k = 0
         for cam in self.cameras:
@@ -266,6 +296,9 @@ class ImageTarget:
         self.path = path
         self._start = start
         self.size = 2 * len(cams) * len(P0)
+        self._projector = _FixedProjector(cams)
+        self._prepared = self._projector.prepare(P0)  # M p0 + c, per camera and point
+        self._start_l: list[float] = start.tolist()
 
     def points(self, t: float) -> np.ndarray:
         """The object's points (P, 3) at time ``t`` (s), m."""
@@ -278,7 +311,15 @@ class ImageTarget:
         Raises:
             NotVisibleError: a target point is behind a camera.
         """
-        P = self.points(t)
+        p = self.path(t)
+        if type(p) is not np.ndarray or p.shape != (3,):
+            p = np.asarray(p, dtype=float)
+        sx, sy, sz = p.tolist()
+        x0, y0, z0 = self._start_l
+        out = self._projector.pixels_shifted(self._prepared, (sx - x0, sy - y0, sz - z0))
+        if out is not None:
+            return out
+        P = self.points(t)  # a point is behind a camera: the loop below names it
         x = np.empty(self.size)
         k = 0
         for cam in self.cameras:

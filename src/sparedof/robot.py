@@ -156,7 +156,13 @@ def _joint_kind(shortname: str, nq: int, nv: int) -> str | None:
 
 
 def _as_vector(name: str, value: Any, n: int) -> np.ndarray:
-    """``value`` as a finite float vector of length ``n`` (a new array)."""
+    """``value`` as a finite float vector of length ``n`` (not copied if it is one)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
+        # the hot path: one dot product tells finite (q·q overflows only for |q| > 1e154)
+        if math.isfinite(value @ value):
+            return value
+        check_finite(name, value)
+        return value
     a = np.asarray(value, dtype=float)
     if a.shape != (n,):
         raise ShapeError(name, f"({n},)", a.shape)
@@ -264,8 +270,10 @@ class Robot:
         # ``robot.data`` can never invalidate our cache behind our back.
         self._work = m.createData()
         self._q_pin = np.zeros(m.nq)
-        self._fk_q: np.ndarray | None = None  # q of the last forward kinematics
-        self._jac_q: np.ndarray | None = None  # q of the last joint Jacobians
+        # q.tobytes() of the last forward kinematics / joint Jacobians (a bytes compare
+        # is ~30x cheaper than np.array_equal; -0.0 vs 0.0 merely recomputes)
+        self._fk_key: bytes | None = None
+        self._jac_key: bytes | None = None
 
     # ------------------------------------------------------------------ building
 
@@ -550,20 +558,42 @@ class Robot:
         """Update the private data at ``q`` (checked), reusing the last result."""
         import pinocchio as pin
 
+        key = q.tobytes()
         if jacobians:
-            if self._jac_q is not None and np.array_equal(self._jac_q, q):
+            if key == self._jac_key:
                 return
             self._fill_pinocchio(q, self._q_pin)
             pin.computeJointJacobians(self.model, self._work, self._q_pin)  # also FK
-            self._jac_q = q.copy()
-            self._fk_q = self._jac_q
+            self._jac_key = self._fk_key = key
             return
-        if self._fk_q is not None and np.array_equal(self._fk_q, q):
+        if key == self._fk_key:
             return
         self._fill_pinocchio(q, self._q_pin)
         pin.forwardKinematics(self.model, self._work, self._q_pin)
-        self._fk_q = q.copy()
-        self._jac_q = None
+        self._fk_key = key
+        self._jac_key = None
+
+    def _frame_rows(self, q: np.ndarray, fids: Sequence[int]) -> list[list[list[float]]]:
+        """World placements of frames ``fids`` at a checked ``q``, as 4x4 nested lists.
+
+        One forward kinematics for all of them (cached per q), then each distinct
+        frame's placement once, or every frame's at once when there are many.
+        """
+        import pinocchio as pin
+
+        self._forward(q, jacobians=False)
+        model, work = self.model, self._work
+        unique = dict.fromkeys(fids)
+        if len(unique) > 2:
+            pin.updateFramePlacements(model, work)
+            oMf = work.oMf
+            rows = {fid: oMf[fid].homogeneous.tolist() for fid in unique}
+        else:
+            rows = {
+                fid: pin.updateFramePlacement(model, work, fid).homogeneous.tolist()
+                for fid in unique
+            }
+        return [rows[fid] for fid in fids]
 
     def _placement(self, q: np.ndarray, fid: int) -> pin.SE3:
         import pinocchio as pin

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+_PY_MAX = 16  # up to this many singular values, the factors are computed on plain floats
+
 
 def damped_solve(
     U: np.ndarray, s: np.ndarray, Vt: np.ndarray, rank: int, b: np.ndarray, damping: float
@@ -19,17 +21,30 @@ def damped_solve(
         return np.zeros(Vt.shape[1])
     if Vt.shape[1] == 1:  # one column: plain floats
         s0 = float(s[0])
-        return np.array([float(U[:, 0] @ b) * s0 / (s0 * s0 + damping * damping)])
-    if rank == s.shape[0] == U.shape[1]:  # full row rank: no slicing
-        coef = (b @ U) * (s / (s * s + damping * damping))
+        return np.array([float(U[:, 0].dot(b)) * s0 / (s0 * s0 + damping * damping)])
+    # f = σ/(σ² + λ²), on plain floats for a few values (cheaper than three numpy
+    # calls, and the same IEEE operations); ndarray.dot rather than @ (the same BLAS
+    # call, less dispatch)
+    lam2 = damping * damping
+    if rank <= _PY_MAX:
+        f = np.array([x / (x * x + lam2) for x in s[:rank].tolist()])
     else:
         sr = s[:rank]
-        coef = (b @ U[:, :rank]) * (sr / (sr * sr + damping * damping))
-    out: np.ndarray = coef @ Vt[:rank]
+        f = sr * sr
+        f += lam2
+        np.divide(sr, f, out=f)
+    if rank == U.shape[1]:  # full rank: no slicing
+        coef = b.dot(U)
+        coef *= f
+        out: np.ndarray = coef.dot(Vt if rank == Vt.shape[0] else Vt[:rank])
+        return out
+    coef = b.dot(U[:, :rank])
+    coef *= f
+    out = coef.dot(Vt[:rank])
     return out
 
 
-def saturate(v: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, float]:
+def saturate(v: np.ndarray, v_max: np.ndarray | list[float]) -> tuple[np.ndarray, float]:
     """(s·v, s) with the largest s ≤ 1 such that |s·v_i| ≤ v_max_i for all i.
 
     ``v`` itself is returned when no scaling is needed (s = 1), a new array otherwise.
@@ -38,7 +53,8 @@ def saturate(v: np.ndarray, v_max: np.ndarray) -> tuple[np.ndarray, float]:
     the tasks; only its speed is reduced.
     """
     scale = 1.0
-    for vi, mi in zip(v.tolist(), v_max.tolist(), strict=True):
+    limits = v_max if isinstance(v_max, list) else v_max.tolist()
+    for vi, mi in zip(v.tolist(), limits, strict=True):
         a = abs(vi)
         if a * scale > mi:
             scale = mi / a

@@ -254,7 +254,7 @@ class HierarchicalQP:
 
     # -------------------------------------------------------------- drivers
     def _run(self, state: State, dt: float, stop: int | None) -> Any:
-        from sparedof.resolve.stack import LevelReport, _empty_report
+        from sparedof.resolve.stack import LevelReport
 
         st = self.stack
         q = state.q
@@ -268,7 +268,7 @@ class HierarchicalQP:
             if r_free == 0:
                 if stop == k:
                     raise SolverError(f"level {k} has no free space left: it has no QP", level=k)
-                report.append(_empty_report(level, n, v))
+                report.append(st._empty_report(level, n, v))
                 continue
             A, b, U, s, Vt, rank, nulls = st._level_step(level, state, Z, v)
             if rank < min(A.shape):  # the same truncation as pinv: drop σ below tolerance

@@ -21,7 +21,14 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError, SolverNotFound
-from sparedof.resolve.free_space import intersect, null_from_svd, rank_of, svd_full
+from sparedof.resolve.free_space import (
+    empty_basis,
+    intersect,
+    null_from_svd,
+    rank_of,
+    svd_full,
+    svd_thin,
+)
 from sparedof.resolve.pinv import damped_solve, saturate
 from sparedof.tasks.base import State, Task, check_positive
 from sparedof.tasks.joint_limits import JointLimits, as_limits
@@ -29,6 +36,8 @@ from sparedof.tasks.joint_limits import JointLimits, as_limits
 SOLVERS = ("pinv", "qp")
 _ONE = np.ones((1, 1))
 _ONE.flags.writeable = False
+_NO_SV = np.zeros(0)  # the singular values of a level with no room
+_NO_SV.flags.writeable = False
 
 
 class Level:
@@ -68,6 +77,11 @@ class Level:
         self.damping = max(s * t.damping for s, t in zip(self._sqrt_w, self.tasks, strict=True))
         self._J: np.ndarray | None = None
         self._r: np.ndarray | None = None
+        # a lone unweighted selection task (a posture): J v and J z are v[S] and z[S]
+        sel = tasks[0].selection if len(tasks) == 1 and self._sqrt_w[0] == 1.0 else None
+        self._sel: tuple[int, ...] | None = sel
+        self._sel_idx = None if sel is None else np.array(sel, dtype=np.intp)
+        self._sel_range = sel is not None and sel == tuple(range(len(sel)))
 
     def assemble(self, state: State) -> tuple[np.ndarray, np.ndarray, list[np.ndarray] | None]:
         """Stacked (J, r = √w K e, null spaces N of the adaptive tasks or None).
@@ -77,11 +91,11 @@ class Level:
         n = state.q.shape[0]
         if len(self.tasks) == 1:
             t = self.tasks[0]
-            J = np.asarray(t.jacobian(state), dtype=float)
-            e = np.asarray(t.error(state), dtype=float)
+            J = _f64(t.jacobian(state))
+            e = _f64(t.error(state))
             _check_task(t, J, e, n)
             s = self._sqrt_w[0]
-            r = e * (s * t.gain)
+            r = e * (s * t.gain)  # a new array: e may be the task's own buffer
             if s != 1.0:
                 J = J * s
             N = t.null_space(state)
@@ -122,6 +136,13 @@ class Level:
 
     def __repr__(self) -> str:
         return f"Level({[t.name for t in self.tasks]}, weights={list(self.weights)})"
+
+
+def _f64(a: Any) -> np.ndarray:
+    """``a`` as a float64 array (itself when it is one: no call into numpy)."""
+    if type(a) is np.ndarray and a.dtype == np.float64:
+        return a
+    return np.asarray(a, dtype=float)
 
 
 def _check_task(t: Task, J: np.ndarray, e: np.ndarray, n: int) -> None:
@@ -250,6 +271,7 @@ class Stack:
             self._pinv_levels.insert(at, self._avoid)
         self.report: list[LevelReport] = []
         self.saturation = 1.0
+        self._vmax: list[float] | None = None
         self._last: tuple[float, bytes] | None = None
         self._qp: Any = None  # sparedof.resolve.qp.HierarchicalQP, built on first use
 
@@ -323,17 +345,23 @@ class Stack:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, Any]:
         """(A = J Z, b = r − J v, U, s, Vt, rank, nulls) of one level."""
         J, r, nulls = level.assemble(state)
-        A = J if Z is None else J @ Z
-        b = r if Z is None else r - J @ v  # Z is None only at the top, where v = 0
+        # ndarray.dot, not @: the same BLAS call, without matmul's ~0.7 µs of dispatch
+        A = J if Z is None else J.dot(Z)
+        b = r if Z is None else r - J.dot(v)  # Z is None only at the top, where v = 0
         if A.shape[1] == 1:
             # one free direction left: the SVD of a column is its norm (no LAPACK call)
-            norm = math.sqrt(float(A[:, 0] @ A[:, 0]))
+            a = A[:, 0]
+            norm = math.sqrt(float(a.dot(a)))
             if not math.isfinite(norm):
                 raise NonFiniteError(f"level {level.name!r}: non-finite Jacobian {J.tolist()}")
             U = A / norm if norm > 0.0 else np.zeros_like(A)
             s, Vt = np.array([norm]), _ONE
+        elif nulls is not None or A.shape[0] >= A.shape[1]:
+            # the step needs U[:, :rank] only, and the free space either comes from the
+            # tasks or is Vt[rank:] with the thin Vt already n×n: no m×m U to compute
+            U, s, Vt = svd_thin(A)
         else:
-            U, s, Vt = svd_full(A)
+            U, s, Vt = svd_full(A)  # m < n: the null space needs the full Vt
         rank = rank_of(s, self.rtol, self.atol)
         return A, b, U, s, Vt, rank, nulls
 
@@ -353,30 +381,76 @@ class Stack:
         v = np.zeros(n)
         Z: np.ndarray | None = None  # None stands for the identity
         report = []
-        levels = self._pinv_levels
-        for level in levels:
+        for level in self._pinv_levels:
             r_free = n if Z is None else Z.shape[1]
             if r_free == 0:
-                report.append(_empty_report(level, n, v))
+                report.append(self._empty_report(level, n, v))
                 continue
             if level is self._avoid and not self._avoidance_active(q):
                 # every joint in its safe zone: the task is empty and leaves Z as it is
                 F = np.eye(n) if Z is None else Z
                 report.append(LevelReport(level.name, 0, np.zeros(0), F, v, False))
                 continue
+            if r_free == 1 and Z is not None:
+                v, Z = self._column_step(level, state, Z, v, report)
+                continue
             _, b, U, s, Vt, rank, nulls = self._level_step(level, state, Z, v)
             w = damped_solve(U, s, Vt, rank, b, level.damping)
-            v = w if Z is None else v + Z @ w
+            v = w if Z is None else v + Z.dot(w)
             Z = self._free_space(Z, Vt, rank, nulls)
             report.append(LevelReport(level.name, rank, s, Z, v, nulls is not None))
         self.saturation = 1.0
         if self.limits:
-            vmax = self.limits[0].v_max
-            if len(self.limits) > 1:
-                vmax = np.minimum.reduce([lim.v_max for lim in self.limits])
-            v, self.saturation = saturate(v, vmax)
+            v, self.saturation = saturate(v, self._vmax_list())
         self.report = report
         return v
+
+    def _column_step(
+        self, level: Level, state: State, Z: np.ndarray, v: np.ndarray, report: list[LevelReport]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A pinv level with one free direction z left: its SVD is ‖J z‖ (no LAPACK call),
+        its step w = (J z)ᵀ b / (‖J z‖² + λ²) along z."""
+        J, r, nulls = level.assemble(state)
+        z = Z[:, 0]
+        sel = level._sel
+        n = Z.shape[0]
+        if sel is None:
+            a = J.dot(z)
+        elif level._sel_range and len(sel) == n:  # J = I
+            a = z
+        else:
+            a = z[level._sel_idx]
+        norm2 = float(a.dot(a))
+        norm = math.sqrt(norm2)
+        if not math.isfinite(norm):
+            raise NonFiniteError(f"level {level.name!r}: non-finite Jacobian {J.tolist()}")
+        rank = 1 if norm > max(self.rtol * norm, self.atol) else 0
+        if rank:
+            lam = level.damping
+            if sel is None:
+                Jv = J.dot(v)
+            elif a is z:
+                Jv = v
+            else:
+                Jv = v[level._sel_idx]
+            b = r - Jv
+            v = v + (float(a.dot(b)) / (norm2 + lam * lam)) * z
+        if nulls is None:  # the model level's null space inside span(z)
+            F = empty_basis(n) if rank else Z
+        else:
+            F = self._free_space(Z, _ONE, rank, nulls)
+        report.append(LevelReport(level.name, rank, np.array([norm]), F, v, nulls is not None))
+        return v, F
+
+    def _empty_report(self, level: Level, n: int, v: np.ndarray) -> LevelReport:
+        return LevelReport(level.name, 0, _NO_SV, empty_basis(n), v, False, "none")
+
+    def _vmax_list(self) -> list[float]:
+        """min over the limit sets of v_max, as plain floats (the limits are immutable)."""
+        if self._vmax is None:
+            vmax = np.minimum.reduce([lim.v_max for lim in self.limits])
+            self._vmax = vmax.tolist()
+        return self._vmax
 
     def _avoidance_active(self, q: np.ndarray) -> bool:
         active = False
@@ -406,7 +480,3 @@ class Stack:
             raise ConfigurationError(f"level must be in 0..{len(self.levels) - 1}, got {level}")
         self.observe(state)
         return self._qp_engine().build(state, dt, level)
-
-
-def _empty_report(level: Level, n: int, v: np.ndarray) -> LevelReport:
-    return LevelReport(level.name, 0, np.zeros(0), np.zeros((n, 0)), v, False, "none")

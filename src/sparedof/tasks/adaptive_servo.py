@@ -99,10 +99,14 @@ class AdaptiveVisualServo(Task):
         return self.m
 
     def _measure(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        x = np.asarray(self._sensor(state), dtype=float)
+        x = self._sensor(state)
+        if type(x) is not np.ndarray or x.dtype != np.float64:  # no numpy call when it is
+            x = np.asarray(x, dtype=float)
         if x.shape != (self.m,):
             raise ShapeError(f"{self.name}: sensor(state)", f"({self.m},)", x.shape)
-        x_d = np.asarray(self._target(state.t), dtype=float)
+        x_d = self._target(state.t)
+        if type(x_d) is not np.ndarray or x_d.dtype != np.float64:
+            x_d = np.asarray(x_d, dtype=float)
         if x_d.shape != (self.m,):
             raise ShapeError(f"{self.name}: target(t)", f"({self.m},)", x_d.shape)
         return x, x_d
@@ -119,8 +123,9 @@ class AdaptiveVisualServo(Task):
             return
         x, x_d = self._measure(state)
         if self._q_prev is not None and self._x_prev is not None:
-            self.accepted = bool(self.estimator.update(q - self._q_prev, x - self._x_prev))
-            events = self.estimator.detections
+            est = self.estimator
+            self.accepted = bool(est.update(q - self._q_prev, x - self._x_prev))
+            events = est.detections
             for ev in events[self._n_events :]:
                 self.detections.append(
                     Detection(
@@ -132,12 +137,14 @@ class AdaptiveVisualServo(Task):
                     )
                 )
             self._n_events = len(events)
-        self._q_prev = np.array(q, dtype=float)
+        self._q_prev = q.copy()  # the caller may reuse its q buffer
         self._x_prev = x
         self._t_obs = float(state.t)
-        self._x[:] = x
-        self._x_d[:] = x_d
-        np.subtract(x_d, x, out=self._e)
+        # x and x_d are kept by reference, as x_prev already is (the sensor's and the
+        # target's arrays are theirs to hand out, not to rewrite); metrics() copies them
+        self._x = x
+        self._x_d = x_d
+        self._e = x_d - x
         self.step += 1
 
     def error(self, state: State) -> np.ndarray:

@@ -93,6 +93,12 @@ class Task:
         """Number of task rows m, if known before the first call (else None)."""
         return None
 
+    @property
+    def selection(self) -> tuple[int, ...] | None:
+        """Joint indices S if the Jacobian is the constant selection rows e_iᵀ (i ∈ S),
+        else None. A hint that lets the stack index instead of multiplying."""
+        return None
+
     def observe(self, state: State) -> None:
         """Called once per control step, before ``error`` and ``jacobian``."""
 

@@ -101,6 +101,11 @@ class Posture(Task):
     def size(self) -> int:
         return len(self.indices)
 
+    @property
+    def selection(self) -> tuple[int, ...]:
+        """The selected joints: the Jacobian is their selection rows."""
+        return self.indices
+
     def error(self, state: State) -> np.ndarray:
         """θ* − θ on the selected joints, rad | m."""
         q = state.q
