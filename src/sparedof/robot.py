@@ -158,8 +158,9 @@ def _joint_kind(shortname: str, nq: int, nv: int) -> str | None:
 def _as_vector(name: str, value: Any, n: int) -> np.ndarray:
     """``value`` as a finite float vector of length ``n`` (not copied if it is one)."""
     if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
-        # the hot path: one dot product tells finite (q·q overflows only for |q| > 1e154)
-        if math.isfinite(value @ value):
+        # the hot path: a plain-float sum tells finite (it overflows, silently, only
+        # for values near 1e308; the full check below then decides)
+        if math.isfinite(sum(value.tolist())):
             return value
         check_finite(name, value)
         return value
