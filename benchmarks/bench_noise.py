@@ -15,9 +15,12 @@ Tables (in the section's notes):
   within the estimator's memory, against what the confidence gate needs.
 
 Timed rows: one estimator step (UD + J update + gap detector, n = 4, m = 8) with
-the noise machinery idle (noise-free data) and busy (noisy data, noise given). The
-noise estimate itself costs ~2.4 µs a step (n = 7 without a detector: 11.7 µs at
-commit 2fa6506, 14.1 µs now, measured in one process; the target is ≤ 15 µs).
+the noise machinery idle (noise-free data) and busy (noisy data, noise given).
+Against commit 2fa6506 in one process (min of 3 rounds): without a detector
+unchanged (n = 7: 11.5 → 11.8 µs; the noise machinery is kept with a detector
+only); with the gap detector +9 µs at n = 4 and 7 (18.9 → 27.9 µs at n = 7) and
++15 µs at n = 56 (53 → 68 µs): the error covariance C (a rank-1 update of an
+(n, n) matrix), the noise sample and its median.
 """
 
 from __future__ import annotations
@@ -214,8 +217,10 @@ def main() -> None:
         "excitation of 0.2 rad sinusoids near 0.5 Hz; estimator told the noise). "
         "Update counts, not times: under noise the estimator sums steps.\n\n"
         + lin
-        + "\n\nThe step itself (the noise estimate costs ~2.4 µs a step: n = 7 without a "
-        "detector, 11.7 µs at commit 2fa6506 and 14.1 µs now, in one process; target ≤ 15 µs):"
+        + "\n\nThe step itself. Against commit 2fa6506 in one process: without a detector "
+        "unchanged (n = 7: 11.5 → 11.8 µs, target ≤ 15 µs); with the gap detector +9 µs at "
+        "n = 4 and 7 (18.9 → 27.9 µs at n = 7), +15 µs at n = 56 (53 → 68 µs): the error "
+        "covariance C, the noise sample and its median."
     )
     bench = Bench("noise", "Estimator under noise: detection with camera noise", notes)
     bench.time(

@@ -155,6 +155,39 @@ def test_uncertainty_matches_its_formula_and_validates():
     assert JacobianEstimator(J0_PAPER).uncertainty(T) == 0.0  # nothing seen: no noise
 
 
+def test_error_covariance_follows_its_recursion():
+    """With a detector, u uses C: E ← E (I − Δθ Kᵀ) + ν Kᵀ gives, per row of Ĵ,
+    C ← (I − K Δθᵀ) C (I − Δθ Kᵀ) + K Kᵀ; checked against that plain recursion and,
+    for the noise it predicts, against the spread of Ĵ over noise realisations."""
+    rng = np.random.default_rng(5)
+    n, m, sigma = 4, 8, 0.3
+    H = 1e-2 * rng.normal(size=(60, n))
+    kw = dict(rho=0.8, detector="gap", noise_px=sigma, accumulate_slope=math.inf)
+    runs = []
+    for r in range(200):
+        est = JacobianEstimator(J_PAPER, **kw)
+        noise = np.random.default_rng(1000 + r).normal(size=(61, m)) * sigma
+        for k, h in enumerate(H):  # Δx = J Δθ + n_{k+1} − n_k, from the true J
+            est.update(h, J_PAPER @ h + noise[k + 1] - noise[k])
+        runs.append(est._internal_J().copy())
+    C = np.zeros((n, n))
+    ref = JacobianEstimator(J_PAPER, **kw)
+    for h in H:
+        ref.update(h, J_PAPER @ h)
+        K = ref.gain
+        A = np.eye(n) - np.outer(K, h)
+        C = A @ C @ A.T + np.outer(K, K)
+    np.testing.assert_allclose(ref._error_matrix(), C, rtol=1e-9, atol=1e-12)
+    # the spread of Ĵ v along the most and least certain directions, against 2σ² vᵀ C v
+    # (white noise on x makes Δx's noise 2σ² and correlated from step to step, so
+    # within a factor 2)
+    E = np.array(runs) - J_PAPER
+    _, V = np.linalg.eigh(C)
+    for v in (V[:, 0], V[:, -1]):
+        spread = float(np.mean((E @ v) ** 2))
+        assert 0.5 < spread / (2 * sigma**2 * float(v @ C @ v)) < 2.0, spread
+
+
 def test_accumulation_sums_to_endpoint_differences():
     """With a known noise, small steps are summed before an update: one update of the sum."""
     est = JacobianEstimator(J0_PAPER, rho=0.8, detector="gap", noise_px=0.5)

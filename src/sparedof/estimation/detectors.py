@@ -55,10 +55,10 @@ Latch and release (hysteresis). Checks run every ``refresh`` accepted updates
   can be learned there, so nothing is released.
 
 Sensor noise. The estimator gives a confidence for Ĵ (``JacobianEstimator.uncertainty``:
-u(T) ≈ σ̂ (m λ_max(Tᵀ P T))^½, σ̂ the noise of Δx). With noise, a weakly excited
-direction's P winds up and Ĵ there learns noise slopes of about u; a ratio of
-singular values then means nothing. So, when σ̂ > 0, every judgement is made
-against u with ``confidence`` z (default 3):
+u(T) ≈ σ̂ (2 m λ_max(Tᵀ C T))^½, σ̂ the noise of x, C the noise-induced error
+covariance of a row of Ĵ). With noise, a weakly excited direction's P winds up and
+Ĵ there learns noise slopes; a ratio of singular values then means nothing. So,
+when σ̂ > 0, every judgement is made against u with ``confidence`` z (default 3):
 
 - a gap at r (σ_{r+1} < ``gap`` · σ_r, as noise-free) is significant only if the
   trailing directions T are known to be small, σ_{r+1} + z·u(T) ≤ ``resolution`` ·
@@ -72,9 +72,9 @@ against u with ``confidence`` z (default 3):
   reads as ‖Ĵ N‖ ≈ 0.2 σ_r on the paper's plant: a false release).
 
 Noise-free, u = 0 and all of this reduces to the rules above. The price is
-information: the resolution bound needs λ_max(Tᵀ P T) ≤ (resolution·σ_r / (z σ̂))² / m,
-i.e. enough recent excitation along the null direction (the estimator at ρ = 0.8
-remembers ~5 samples). Without it nothing is detected, rather than something false.
+information: the resolution bound needs λ_max(Tᵀ C T) ≤ (resolution·σ_r / (z σ̂))² / 2m,
+i.e. enough excitation along the null direction and the weakest kept one, against
+the noise. Without it nothing is detected, rather than something false.
 """
 
 from __future__ import annotations
@@ -256,7 +256,10 @@ class Detector:
         noise = getattr(est, "_noise_var", None)
         self._noisy = bool(noise is not None and noise() > 0.0)
         self._est = est
-        self._P = est._P_matrix() if self._noisy else None
+        self._P = None
+        if self._noisy:  # the noise-induced error covariance of a row of Ĵ (P if not kept)
+            err = getattr(est, "_error_matrix", None) or est._P_matrix
+            self._P = err()
         _, s, Vt = np.linalg.svd(J, full_matrices=True)
         sig = np.zeros(n)
         sig[: s.size] = s

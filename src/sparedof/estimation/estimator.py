@@ -43,11 +43,16 @@ paper's estimator learn weak directions from 10⁻⁵ rad of motion. What is don
    (noise-free: ~10⁻³ px on the paper's arm once converged, ≤ 0.04 px at the
    paper's detection time; during the first ~2 s of a wrong prior it reads
    5–16 px, so nothing that feeds back into the update may use it unbounded);
-2. a confidence for Ĵ: each row has an error covariance of about 2σ̂² P, so
-   ‖(Ĵ − J) T‖ for an (n, k) orthonormal T is about σ̂ (2 m λ_max(Tᵀ P T))^½
-   (:meth:`uncertainty`); the gap detector calls, tracks and releases a gap only
-   when it is significant against that (:mod:`sparedof.estimation.detectors`).
-   This is what removes the false detections;
+2. a confidence for Ĵ. With a detector the estimator keeps C, the covariance of
+   the noise-induced error of a row of Ĵ per unit noise variance of Δx: the error
+   E = Ĵ − J obeys E ← E (I − Δθ Kᵀ) + ν Kᵀ, so C ← (I − K Δθᵀ) C (I − Δθ Kᵀ) + K Kᵀ
+   (C(0) = 0: the prior's error is a bias, which the singular values show). P is
+   no measure of it: a wound-up direction has a huge P but an error that has not
+   grown since it was last excited. ‖(Ĵ − J) T‖ for an (n, k) orthonormal T is then
+   about σ̂ (2 m λ_max(Tᵀ C T))^½ (:meth:`uncertainty`; with P for C without a
+   detector). The gap detector calls, tracks and releases a gap only when it is
+   significant against that (:mod:`sparedof.estimation.detectors`). This is what
+   removes the false detections;
 3. a noise clamp of the pivots, d ≤ ``noise_slope``² / (2σ²): a direction stops
    winding up once the noise slopes it could learn reach ``noise_slope``. With a
    given ``noise_px``; with the online σ̂ it never goes below
@@ -289,12 +294,20 @@ class JacobianEstimator:
         self._steps = 0
         self._K = np.zeros(n)
         self._cache: dict[str, np.ndarray] = {}
+        # noise-induced error covariance of a row of Ĵ, in units of the noise of Δx
+        # (with a detector: its confidence gate reads it)
+        self._track_C = det is not None
+        self._C = np.zeros((n, n))
+        self._Ch = np.empty(n)
+        self._CK = np.empty((n, n))
         # online noise estimate: a ring of |d_k|² / (6 m), px² (see the module doc)
         self._noise_given = None if noise_px is None else float(noise_px) ** 2
         self._noise_floor2 = float(noise_floor_px) ** 2
         self._eprev: list[float] = [0.0] * m  # the last innovation e, px
         self._have_prev = False
-        self._nbuf = np.zeros(int(noise_window))
+        # only a detector reads the online estimate (and only when not given)
+        self._est_noise = det is not None and noise_px is None
+        self._nbuf = [0.0] * int(noise_window)
         self._nfill = 0
         self._nnext = 0
         self._nvar: float | None = None  # cached median, None: stale
@@ -368,23 +381,22 @@ class JacobianEstimator:
         np.subtract(y, e, out=e)
         np.multiply.outer(e, K, out=self._dJ)
         J += self._dJ
+        if self._track_C:
+            # E ← E (I − Δθ Kᵀ) + ν Kᵀ for the error E = Ĵ − J: per row,
+            # C ← (I − K Δθᵀ) C (I − Δθ Kᵀ) + K Kᵀ (a rank-2 update)
+            # C is stored unsymmetrised: only its symmetric part is C, so one outer
+            # product K (a K − 2 C h)ᵀ, a = Δθᵀ C Δθ + 1, does the update
+            C, Ch, CK = self._C, self._Ch, self._CK
+            np.dot(C, h, out=Ch)
+            Ch += h @ C
+            a = 0.5 * float(h @ Ch) + 1.0
+            Ch *= -1.0
+            Ch += a * K
+            np.multiply.outer(K, Ch, out=CK)
+            C += CK
         # second difference against one estimate: d = e_prev (1 − c) − e, c = K_prevᵀ Δθ
-        el = e.tolist()
-        if self._have_prev:
-            c1 = 1.0 - float(Kp @ h)
-            dd = 0.0
-            for a, b in zip(self._eprev, el, strict=True):
-                t = a * c1 - b
-                dd += t * t
-            i = self._nnext
-            self._nbuf[i] = dd / (6.0 * self._m)
-            self._nnext = i + 1 if i + 1 < self._nbuf.size else 0
-            if self._nfill < self._nbuf.size:
-                self._nfill += 1
-            if self._nfill < 16 or not i % 8:  # the median is refreshed every 8 updates
-                self._nvar = None
-        self._eprev = el
-        self._have_prev = True
+        if self._est_noise:
+            self._noise_sample(e, Kp, h)
         self._steps += 1
         if self._cache:
             self._cache.clear()
@@ -398,6 +410,26 @@ class JacobianEstimator:
             if event is not None:
                 self._events.append(event)
         return True
+
+    def _noise_sample(self, e: np.ndarray, Kp: np.ndarray, h: np.ndarray) -> None:
+        """One |d_k|² / (6m) into the ring of the online noise estimate (module doc)."""
+        el = e.tolist()
+        if self._have_prev:
+            c1 = 1.0 - float(Kp @ h)
+            dd = 0.0
+            for a, b in zip(self._eprev, el, strict=True):
+                t = a * c1 - b
+                dd += t * t
+            buf = self._nbuf
+            i = self._nnext
+            buf[i] = dd / (6.0 * self._m)
+            self._nnext = i + 1 if i + 1 < len(buf) else 0
+            if self._nfill < len(buf):
+                self._nfill += 1
+            if self._nfill < 16 or not i % 8:  # the median is refreshed every 8 updates
+                self._nvar = None
+        self._eprev = el
+        self._have_prev = True
 
     def release(self) -> None:
         """Drop the latched redundancy (e.g. after a joint fault); records a release event."""
@@ -465,15 +497,18 @@ class JacobianEstimator:
     @property
     def noise(self) -> float:
         """Standard deviation of the sensor noise on x, px: ``noise_px`` if given, else
-        the online estimate (0 below ``noise_floor_px`` and before 8 updates)."""
+        the online estimate (kept with a detector only; 0 below ``noise_floor_px``,
+        before 8 updates, and without a detector)."""
         return math.sqrt(self._noise_var())
 
     def uncertainty(self, T: Any) -> float:
         """About how far ‖Ĵ T‖₂ may be from ‖J T‖₂ by sensor noise alone, px/rad.
 
-        σ̂ (2 m λ_max(Tᵀ P T))^½ for an (n, k) orthonormal T (unit joint
-        directions): each row of Ĵ has an error covariance of about 2σ̂² P (the
-        noise of Δx is 2σ̂²). Zero when the noise is zero (or not yet estimated).
+        σ̂ (2 m λ_max(Tᵀ C T))^½ for an (n, k) orthonormal T (unit joint
+        directions), C the noise-induced error covariance of a row of Ĵ per unit
+        noise variance of Δx (2σ̂²), kept with a detector (module doc); P, its
+        bound under steady excitation, without one. Zero when the noise is zero
+        (or not yet estimated).
 
         Raises:
             ShapeError: T is not (n, k).
@@ -483,7 +518,7 @@ class JacobianEstimator:
             T = T[:, None]
         if T.ndim != 2 or T.shape[0] != self._n:
             raise ShapeError("T", f"({self._n}, k)", T.shape)
-        return self._uncertainty(T, self._P_matrix())
+        return self._uncertainty(T, self._error_matrix())
 
     @property
     def redundant_directions(self) -> np.ndarray:
@@ -554,7 +589,8 @@ class JacobianEstimator:
                 self._nvar = 0.0
             else:
                 # median of a (1/m)·χ²_m sample, corrected to its mean
-                med = float(np.median(self._nbuf[:k] if k < self._nbuf.size else self._nbuf))
+                srt = sorted(self._nbuf[:k])
+                med = 0.5 * (srt[(k - 1) // 2] + srt[k // 2])
                 var = med / (1.0 - 2.0 / (9.0 * self._m)) ** 3
                 self._nvar = var if var > self._noise_floor2 else 0.0
         return self._nvar
@@ -563,6 +599,13 @@ class JacobianEstimator:
         if self._covariance == "plain":
             return 0.5 * (self._Pm + self._Pm.T)
         return ud_compose(self._U_matrix(), self._pivots())
+
+    def _error_matrix(self) -> np.ndarray:
+        """C, the noise-induced error covariance of a row of Ĵ per unit noise variance of
+        Δx (rad⁻²), with a detector; else P, its upper bound at steady excitation."""
+        if self._track_C:
+            return 0.5 * (self._C + self._C.T)
+        return self._P_matrix()
 
     def _uncertainty(self, T: np.ndarray, P: np.ndarray) -> float:
         var = self._noise_var()
