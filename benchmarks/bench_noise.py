@@ -210,7 +210,7 @@ def main() -> None:
         "directions at 1.9 s; 0.2 px three at 1.75 s; 0.5 px one at 2.0 s then three "
         "at 10 s (RMS 191 px); 1 px grid two at 1.75 s. Noise-free: 2.67 s, 0.91° "
         "(33 ms) and 1.31 s, 0.18° (10 ms); now 2.67 s and 1.31 s, the same events "
-        "(the angle at 20 s moves by < 0.1°; `sparedof paper`, 50 s: 2.67 s, 0.66°, "
+        "(the angle at 20 s: 0.97° instead of 0.91°; `sparedof paper`, 50 s: 2.67 s, 0.84°, "
         "θ₃ settles at 7.4 s).\n\n"
         "**The paper's linear plant** (the loop of `tests/test_estimation_noise.py`: "
         "DLS on the estimate tracking a target in the range of J, plus a slow joint "
