@@ -131,7 +131,10 @@ def arm_table() -> str:
         "estimator before anything is spared: Σ (nᵀΔθ)² over 5 consecutive updates (ρ = 0.8 "
         "remembers about 5), rad², against what the gate needs for a null direction at "
         "σ₃ ≈ 80 px/rad, about (z √(2m) σ / (resolution · σ₃))² (z = 3, m = 8, "
-        "resolution 0.2; with wind-up the need is larger).",
+        "resolution 0.2; ρ = 0.8 forgets older motion). A trace of the 33 ms, 0.1 px run "
+        "shows the same from the estimate's side: Ĵ's σ₃ reads 300–470 px/rad (true ≈ 82) "
+        "and σ₄ 20–170 (true 0), with u ≈ 100 px/rad along v₃ and 20–70 along v₄: both "
+        "weak directions are noise, so the gate declines.",
         "",
         "| dt | sensor | median | 95th percentile | needed |",
         "|---|---|---:|---:|---:|",
