@@ -227,7 +227,7 @@ class CascadeRecorder(Task):
 def _build_run(params: dict[str, Any], solver: str) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
-    from sparedof.placement import place_stereo, sensor_noise
+    from sparedof.placement import place_stereo
     from sparedof.resolve import Level, Stack
     from sparedof.robot import Robot
     from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
@@ -269,7 +269,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
     def estimator() -> Any:
         return JacobianEstimator(
             prior,
-            **sensor_noise(params["noise_px"]),
+            noise_px=params["noise_px"],  # the simulated camera's noise, known here
             rho=params["rho"],
             P0=params["P0"] * np.eye(n),
             detector="gap",

@@ -163,7 +163,7 @@ def build(params: dict[str, Any]) -> Scenario:
     from sparedof.errors import ShapeError
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
-    from sparedof.placement import place_stereo, sensor_noise
+    from sparedof.placement import place_stereo
     from sparedof.resolve import Level, Stack
     from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
     from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
@@ -208,7 +208,7 @@ def build(params: dict[str, Any]) -> Scenario:
     prior[:, : min(4, n)] = params["prior"] * np.eye(4)[:, : min(4, n)]
     estimator = JacobianEstimator(
         prior,
-        **sensor_noise(params["noise_px"]),
+        noise_px=params["noise_px"],  # the simulated camera's noise, known here
         rho=params["rho"],
         P0=1e4 * np.eye(n),
         detector="gap",

@@ -1,8 +1,5 @@
 """Automatic stereo-camera placement: two fixed cameras that see a tool point's workspace.
 
-(Also :func:`sensor_noise`, the estimator options that tell it the simulated camera's
-noise: the other half of setting up a simulated camera for an adaptive task.)
-
 :func:`place_stereo` samples the tool point over joint configurations around ``q0``
 (plus any extra world points, such as the target trajectory), bounds the samples by
 a sphere, and puts two pinhole cameras on a horizontal arc in front of it, looking at
@@ -36,7 +33,7 @@ if TYPE_CHECKING:
     from sparedof.camera import PinholeCamera
     from sparedof.robot import Robot
 
-__all__ = ["Placement", "place_stereo", "sensor_noise", "workspace_samples"]
+__all__ = ["Placement", "place_stereo", "workspace_samples"]
 
 
 @dataclass(frozen=True)
@@ -285,19 +282,3 @@ def place_stereo(
         samples=pts,
         min_border_px=float(worst),
     )
-
-
-def sensor_noise(noise_px: float) -> dict[str, float]:
-    """Estimator options telling it the simulated camera's noise, px, when it can take it.
-
-    A scenario knows its simulated camera's noise (it sets it), so its estimators need
-    not estimate it online from the innovations, where fast probing motion reads as
-    noise. Returns ``{"noise_px": noise_px}`` if ``JacobianEstimator`` accepts that
-    option, else ``{}`` (an estimator without noise handling).
-    """
-    import inspect
-
-    from sparedof.estimation import JacobianEstimator
-
-    params = inspect.signature(JacobianEstimator.__init__).parameters
-    return {"noise_px": float(noise_px)} if "noise_px" in params else {}
