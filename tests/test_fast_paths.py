@@ -196,3 +196,29 @@ def test_read_only_null_space_is_used_as_the_free_space(rng: np.random.Generator
     F = stack.report[0].free_space
     np.testing.assert_allclose(F @ F.T, N @ N.T, atol=1e-12)
     assert not F.flags.writeable
+
+
+@pytest.mark.parametrize("orthonormal", [True, False])
+def test_full_posture_on_a_multi_column_free_space(
+    rng: np.random.Generator, orthonormal: bool
+) -> None:
+    """J = I on a free space Z of several columns: the damped least squares of A = Z
+    (without LAPACK when Z is orthonormal, by the SVD otherwise)."""
+    n, k = 9, 4
+    N = np.linalg.qr(rng.standard_normal((n, k)))[0]
+    if not orthonormal:  # a task breaking the contract still gets the exact answer
+        N = N * np.array([1.0, 2.0, 0.5, 1.5])
+    J1 = rng.standard_normal((3, n)) @ (np.eye(n) - N @ np.linalg.pinv(N))
+    top = LinearTask(J1, rng.standard_normal(3), null_space=N, damping=0.0)
+    target = rng.standard_normal(n)
+    stack = Stack([top, Posture(n, target, gain=1.5, damping=0.2)])
+    q = rng.standard_normal(n)
+    v = stack.solve(State(0.0, q), 0.01)
+    v1 = stack.report[0].velocity
+    Z = stack.report[0].free_space
+    b = 1.5 * (target - q) - v1
+    w = np.linalg.solve(Z.T @ Z + 0.04 * np.eye(k), Z.T @ b)
+    np.testing.assert_allclose(v, v1 + Z @ w, atol=1e-10)
+    rep = stack.report[1]
+    assert rep.rank == k and rep.free_space.shape == (n, 0)
+    np.testing.assert_allclose(rep.singular_values, np.linalg.svd(Z, compute_uv=False), atol=1e-12)

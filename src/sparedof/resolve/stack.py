@@ -38,6 +38,18 @@ _ONE = np.ones((1, 1))
 _ONE.flags.writeable = False
 _NO_SV = np.zeros(0)  # the singular values of a level with no room
 _NO_SV.flags.writeable = False
+_UNIT: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _unit_svd(k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(σ = ones(k), Vt = I_k), read-only, shared: the SVD factors of an orthonormal basis."""
+    out = _UNIT.get(k)
+    if out is None:
+        s1, I = np.ones(k), np.eye(k)
+        s1.flags.writeable = False
+        I.flags.writeable = False
+        out = _UNIT[k] = (s1, I)
+    return out
 
 
 class Level:
@@ -345,9 +357,24 @@ class Stack:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, Any]:
         """(A = J Z, b = r − J v, U, s, Vt, rank, nulls) of one level."""
         J, r, nulls = level.assemble(state)
-        # ndarray.dot, not @: the same BLAS call, without matmul's ~0.7 µs of dispatch
-        A = J if Z is None else J.dot(Z)
-        b = r if Z is None else r - J.dot(v)  # Z is None only at the top, where v = 0
+        sel = level._sel
+        if Z is not None and sel is not None:  # a selection task (a posture) below the top
+            if level._sel_range and len(sel) == Z.shape[0]:
+                # J = I: A = Z, whose columns are orthonormal (every free space is), so
+                # its SVD is U = Z, σ = 1, V = I without LAPACK (a 56×53 SVD is ~150 µs)
+                k = Z.shape[1]
+                G = Z.T.dot(Z)
+                G.flat[:: k + 1] -= 1.0
+                if k and float(np.abs(G).max()) < 1e-9:
+                    s1, I = _unit_svd(k)
+                    return Z, r - v, Z, s1, I, rank_of(s1, self.rtol, self.atol), nulls
+                A, b = Z, r - v
+            else:
+                A, b = Z[level._sel_idx], r - v[level._sel_idx]
+        else:
+            # ndarray.dot, not @: the same BLAS call, without matmul's ~0.7 µs of dispatch
+            A = J if Z is None else J.dot(Z)
+            b = r if Z is None else r - J.dot(v)  # Z is None only at the top, where v = 0
         if A.shape[1] == 1:
             # one free direction left: the SVD of a column is its norm (no LAPACK call)
             a = A[:, 0]
