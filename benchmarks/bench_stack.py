@@ -281,6 +281,13 @@ def main() -> None:
         "\nTargets (issue 4): Panda pinv at least 2× faster than pink+daqp (ratio ≤ 0.5), "
         "for the controller step (the sensor replayed); qp with OSQP no slower than "
         "pink+OSQP (note ≤ 1)."
+        "\n\nBefore the control-step work (resolve/, tasks/, features, camera, robot as of "
+        "commit 49ddcf5, on the same estimator, measured the same way just before; load "
+        "2.8): full simulated adaptive pinv step 1.43× pink+daqp (paired), controller "
+        "step 0.86×, model pinv 0.48×; parts: sensor 49 µs, target 20 µs, estimator "
+        "update 41 µs, servo bookkeeping 7 µs, stack resolution 44 µs. The estimator's "
+        "update (its UD step, the gap detector's SVD every 5th step and, since a5397bb, "
+        "the noise-error covariance C) is the largest part of the controller step."
     )
     bench = Bench(
         "stack", "One control step of a priority stack (pinv, qp) and pink's solve_ik", notes
