@@ -17,16 +17,17 @@ gain 1 1/s; sampling period 33 ms (video rate) by default.
 
 Two choices the paper leaves open, measured on this rig (see docs/summary.md):
 
-- ``gap = 0.02``: the gap detector's threshold. σ₃/σ₂ of the true feature Jacobian
-  is only 0.05–0.07 here, so the library's 0.05 latches a second, false direction.
+- ``gap = 0.02``: the gap detector's threshold (also the library's default).
+  σ₃/σ₂ of the true feature Jacobian is only 0.05–0.07 here, so ERRATA's 0.05
+  latches a second, false direction.
 - ``probe = 0.05`` rad/s: a ±probe/K excitation of the posture on alternate control
-  steps (:class:`AlternatingProbe`). The true null direction turns by about 45° while
-  θ₃ goes from +π/6 to −π/3. In closed loop the servo cancels the image effect of
-  the motion along the detected direction N, so without excitation the estimator
-  never sees J·N grow and N ends ≈ 23° from the truth. A sign flip every step is
-  too fast for the servo to cancel, so the estimator keeps seeing J·N; its image
-  cost is |J n|·probe·Δt, which vanishes as N becomes right (measured: none).
-  ``--param probe=0`` turns it off.
+  steps (``sparedof.tasks.AlternatingDither``). The true null direction turns by
+  about 45° while θ₃ goes from +π/6 to −π/3. In closed loop the servo cancels the
+  image effect of the motion along the detected direction N, so without excitation
+  the estimator never sees J·N grow and N ends ≈ 23° from the truth. A sign flip
+  every step is too fast for the servo to cancel, so the estimator keeps seeing J·N;
+  its image cost is |J n|·probe·Δt, which vanishes as N becomes right (measured:
+  none). ``--param probe=0`` turns it off.
 
     sparedof run tasks/paper_4dof.py --param case=2 --param detector=pivot --param dt=0.01
     sparedof run tasks/paper_4dof.py --param fault_joint=joint2 --param fault_at=15
@@ -44,7 +45,6 @@ from typing import Any
 import numpy as np
 
 from sparedof.scenario import JointGoal, Run, Scenario
-from sparedof.tasks.base import State, Task
 
 DESCRIPTION = (
     "Hosoda & Asada's 4-DoF arm tracking a circle with two cameras: case 1 without "
@@ -88,53 +88,12 @@ POSTURE = "posture"
 THETA3 = "joint3"
 
 
-class AlternatingProbe(Task):
-    """A task whose error gets ±amplitude/K added on alternate control steps.
-
-    The wrapped task's Jacobian, null space and metrics are unchanged. The excitation
-    flips sign every control step (the Nyquist rate), so its mean is zero and the
-    joints it moves wander by at most amplitude·Δt; the adaptive task above cannot
-    cancel it within the step, so its estimator keeps seeing what motion along the
-    spared direction does to the image.
-
-    Args:
-        task: the task to excite (e.g. the posture); its name and gain are kept.
-        amplitude: velocity of the excitation, rad/s (0: the task unchanged).
-        dt: the control period, s (to count the steps from ``state.t``).
-    """
-
-    def __init__(self, task: Task, amplitude: float, dt: float) -> None:
-        super().__init__(task.name, task.gain, task.weight, task.damping)
-        self.inner = task
-        self.amplitude = float(amplitude)
-        self.dt = float(dt)
-
-    def observe(self, state: State) -> None:
-        self.inner.observe(state)
-
-    def error(self, state: State) -> np.ndarray:
-        e = self.inner.error(state)
-        if self.amplitude == 0.0 or self.gain == 0.0:
-            return e
-        sign = 1.0 if round(state.t / self.dt) % 2 else -1.0
-        return e + sign * self.amplitude / self.gain
-
-    def jacobian(self, state: State) -> np.ndarray:
-        return self.inner.jacobian(state)
-
-    def null_space(self, state: State) -> np.ndarray | None:
-        return self.inner.null_space(state)
-
-    def metrics(self) -> dict[str, Any]:
-        return self.inner.metrics()
-
-
 def _case(params: dict[str, Any], detect: bool) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import paper_rig
     from sparedof.resolve import Stack
     from sparedof.sim import FeatureSensor, JointFault, Simulation
-    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
+    from sparedof.tasks import AdaptiveVisualServo, AlternatingDither, JointLimits, Posture
 
     rig = paper_rig()
     robot = rig.robot
@@ -162,7 +121,7 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         damping=params["damping"],
         name=SERVO,
     )
-    posture = AlternatingProbe(
+    posture = AlternatingDither(
         Posture(robot, {THETA3: params["theta3_goal"]}, gain=params["posture_gain"], name=POSTURE),
         params["probe"],
         params["dt"],

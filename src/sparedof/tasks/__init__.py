@@ -18,10 +18,12 @@ _LAZY = {
     "ModelVisualServo": "sparedof.tasks.model_servo",
     "FrameTask": "sparedof.tasks.frame",
     "Probe": "sparedof.tasks.probe",
+    "AlternatingDither": "sparedof.tasks.alternating_dither",
 }
 
 __all__ = [
     "AdaptiveVisualServo",
+    "AlternatingDither",
     "FrameTask",
     "JointLimits",
     "LinearTask",

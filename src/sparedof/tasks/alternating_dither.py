@@ -1,0 +1,68 @@
+"""AlternatingDither: a task whose error gets ±amplitude/K on alternate control steps.
+
+Why: once an adaptive task has latched its redundancy, a lower task moving along the
+spared direction N is cancelled by the servo in closed loop, so the estimator never
+sees what J·N has become as the configuration changes (on the paper's arm the true
+null direction turns by about 45° while θ₃ goes from +π/6 to −π/3, and the latched N
+then ends ≈ 23° off). A sign flip every control step (the Nyquist rate) is too fast for
+the servo above to cancel, so the estimator keeps seeing J·N. Its mean is zero, the
+joints it moves wander by at most amplitude·Δt, and its image cost is |J n|·amplitude·Δt,
+which vanishes as N becomes right.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sparedof.tasks.base import State, Task, check_positive
+
+
+class AlternatingDither(Task):
+    """Wraps a task and adds ±amplitude/K to its error on alternate control steps.
+
+    The wrapped task's Jacobian, null space, selection and metrics are unchanged, and
+    so are its name, gain, weight and damping.
+
+    Args:
+        task: the task to excite (e.g. the posture below an adaptive servo).
+        amplitude: velocity of the excitation, rad/s | m/s in the task's units per
+            second (0: the task unchanged).
+        dt: the control period, s (the step parity is counted from ``state.t``).
+    """
+
+    def __init__(self, task: Task, amplitude: float, dt: float) -> None:
+        super().__init__(task.name, task.gain, task.weight, task.damping)
+        self.inner = task
+        self.amplitude = check_positive(
+            f"{task.name}: dither amplitude", amplitude, allow_zero=True
+        )
+        self.dt = check_positive(f"{task.name}: dither dt", dt)
+
+    @property
+    def size(self) -> int | None:
+        return self.inner.size
+
+    @property
+    def selection(self) -> tuple[int, ...] | None:
+        return self.inner.selection
+
+    def observe(self, state: State) -> None:
+        self.inner.observe(state)
+
+    def error(self, state: State) -> np.ndarray:
+        e = self.inner.error(state)
+        if self.amplitude == 0.0 or self.gain == 0.0:
+            return e
+        sign = 1.0 if round(state.t / self.dt) % 2 else -1.0
+        return e + sign * self.amplitude / self.gain
+
+    def jacobian(self, state: State) -> np.ndarray:
+        return self.inner.jacobian(state)
+
+    def null_space(self, state: State) -> np.ndarray | None:
+        return self.inner.null_space(state)
+
+    def metrics(self) -> dict[str, Any]:
+        return self.inner.metrics()
