@@ -30,22 +30,43 @@ even at eps 1e-7; the task velocities J_k v are right to ~1e-8 either way.)
 The truncation of σ below the rank tolerance is the same as in pinv, so with no
 active limit the two resolutions give the same velocity.
 
+**Whitening.** The solvers see each level in the variable y, w = T y, where the
+Hessian Tᵀ P T is I (T = V diag(d)^{-1/2} from the eigenpairs of P, d floored at 1e-8
+of the largest): the same optimum. P = AᵀA + λ²I of a low-rank level (a posture row
+in the 4-dim free space of a position task, λ = 1e-3) has condition σ²/λ² ~ 1e5:
+its QP is nearly an LP whose optimum sits on the limits. Given P as is, OSQP's ADMM
+hit max_iter on such levels, or stopped "solved" up to 0.4 rad/s away from the
+optimum along the flat directions, and proxqp's error there is ~eps/λ².
+``build_qp`` and ``SolverError.problem`` give the level in w, as documented.
+
 ``qp_solver="osqp"`` with ``osqp_workspace=True`` (the default) keeps one
 ``osqp.OSQP`` workspace per level (dense matrices, fixed sparsity) and updates it
-between steps; any other solver, or ``osqp_workspace=False``, goes through
+between steps (warm start); ``osqp_workspace=False`` goes through
 ``qpsolvers.solve_problem``. OSQP runs with eps_abs = eps_rel = 1e-7 and
 solution polishing, so its active-set answer is accurate to ~1e-9.
+**OSQP fallback** (explicit, counted in ``HierarchicalQP.fallbacks``): whitening
+moves the flat curvature into nearly parallel constraint rows, and on up to 1 solve
+in 200 of these levels OSQP's adaptive rho stalls (max_iter). Then the level is
+solved once more from a cold start with rho = 1 fixed (``OSQP_FALLBACK``), and if
+that fails too, in w as given, where the result counts only if OSQP's polishing
+succeeded (an exact active-set solution). If both fail, ``SolverError`` is raised
+with the problem; the user's settings (max_iter, eps) hold in every attempt.
+proxqp is called directly (dense, two-sided rows l ≤ C y ≤ u; qpsolvers writes each
+row twice, as C and −C) with eps_abs = 1e-10 and its primal-infeasibility test off
+(``eps_primal_inf=0``): every level is feasible by construction, and the test fired
+falsely on these levels even at 1e-12. Other solvers go through qpsolvers.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sparedof.errors import InfeasibleError, SolverError, SolverNotFound
+from sparedof.errors import ConfigurationError, InfeasibleError, SolverError, SolverNotFound
 from sparedof.resolve.free_space import rank_of
 from sparedof.resolve.pinv import damped_solve
 
@@ -56,6 +77,7 @@ if TYPE_CHECKING:
 _BIG = 1e10  # an inactive bound, rad/s
 _SNAP = 1e-6  # bound slack below this counts as an active bound for lower levels, rad/s
 _REG = 1e-10  # keeps P positive definite for solvers that need it (quadprog)
+_FLOOR = 1e-8  # whitening stretches no direction by more than 1/√(1e-8) of the stiffest
 
 OSQP_SETTINGS: dict[str, Any] = {
     "eps_abs": 1e-7,
@@ -64,9 +86,15 @@ OSQP_SETTINGS: dict[str, Any] = {
     "verbose": False,
     "max_iter": 20000,
 }
+# the explicit OSQP fallback: a cold start with a fixed step (module doc)
+OSQP_FALLBACK: dict[str, Any] = {"rho": 1.0, "adaptive_rho": False}
 DEFAULT_OPTIONS: dict[str, dict[str, Any]] = {
     "osqp": OSQP_SETTINGS,
-    "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0},
+    # every level's QP is feasible by construction, so an infeasibility certificate is
+    # a false alarm: proxqp's test fires (even at eps_primal_inf 1e-12) on problems
+    # with limits active along nearly flat directions. 0 turns it off: a solve that
+    # cannot finish still fails, at max_iter
+    "proxqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "eps_primal_inf": 0.0},
 }
 
 
@@ -76,6 +104,84 @@ def check_solver(name: str) -> None:
 
     if name not in qpsolvers.available_solvers:
         raise SolverNotFound(str(name), qpsolvers.available_solvers, context="qpsolvers")
+
+
+def _whiten(P: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(T, Tᵀ P T, Tᵀ q) with w = T y and Tᵀ P T ≈ I: the level's QP in a variable y
+    where every direction is equally curved.
+
+    P = AᵀA + λ²I of a low-rank task (a posture row in a 4-dim free space) has
+    condition σ²/λ² ~ 1e5: the QP is nearly an LP whose optimum sits on the limits.
+    ADMM (OSQP) then hits its iteration limit or stops, "solved", up to 0.4 rad/s off
+    in the flat directions, and proxqp's accuracy there is eps/λ². In y the Hessian is
+    I (eigenvalues floored at 1e-8 of the largest, for λ = 0): the same optimum,
+    found in ~100 OSQP iterations, polished to ~1e-10.
+    """
+    d, V = np.linalg.eigh(P)
+    np.maximum(d, _FLOOR * d[-1], out=d)
+    T = V / np.sqrt(d)
+    Py = T.T.dot(P).dot(T)
+    Py = 0.5 * (Py + Py.T)
+    return T, Py, T.T.dot(q)
+
+
+def _proxqp(
+    P: np.ndarray,
+    q: np.ndarray,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    settings: dict[str, Any],
+) -> tuple[np.ndarray | None, str]:
+    """proxqp (dense) on lo ≤ C y ≤ hi as two-sided rows.
+
+    Called directly rather than through qpsolvers, which writes each row twice (C and
+    −C, two opposite one-sided rows) and cannot set ``eps_primal_inf``.
+    """
+    from proxsuite import proxqp
+
+    m, r = C.shape
+    qp = proxqp.dense.QP(r, 0, m)
+    for key, value in settings.items():
+        if not hasattr(qp.settings, key):
+            valid = sorted(a for a in dir(qp.settings) if not a.startswith("_"))
+            raise ConfigurationError(f"qp_options: proxqp has no setting {key!r}; valid: {valid}")
+        setattr(qp.settings, key, value)
+    qp.init(P, q, None, None, C, lo, hi)
+    qp.solve()
+    status = qp.results.info.status
+    if status == proxqp.QPSolverOutput.PROXQP_SOLVED:
+        return np.array(qp.results.x), "solved"
+    return None, str(status).rsplit(".", 1)[-1]
+
+
+def _osqp_once(
+    P: np.ndarray,
+    q: np.ndarray,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    settings: dict[str, Any],
+    polished: bool = False,
+) -> tuple[np.ndarray | None, str]:
+    """One cold OSQP solve of lo ≤ C x ≤ hi (the fallback); with ``polished``, a
+    solution counts only if OSQP's polishing succeeded."""
+    import osqp
+    import scipy.sparse as sp
+
+    opts = dict(settings)
+    if "polish" in opts:  # OSQP >= 1.0 calls it polishing
+        opts["polishing"] = opts.pop("polish")
+    solver = osqp.OSQP()
+    solver.setup(sp.csc_matrix(np.triu(P)), q, sp.csc_matrix(C), lo, hi, **opts)
+    with contextlib.redirect_stdout(_NULL):
+        res = solver.solve(raise_error=False)
+    info = res.info
+    if info.status_val != osqp.SolverStatus.OSQP_SOLVED:
+        return None, str(info.status)
+    if polished and info.status_polish != 1:
+        return None, f"{info.status}, polishing failed"
+    return np.array(res.x), str(info.status)
 
 
 class _Null(io.TextIOBase):
@@ -151,6 +257,7 @@ class HierarchicalQP:
         opts.update(stack.qp_options)
         self.options = opts
         self.use_workspace = stack.qp_solver == "osqp" and stack.osqp_workspace
+        self.fallbacks = 0  # OSQP solves that needed the fallback (module doc)
 
     # ---------------------------------------------------------------- pieces
     def _level_data(
@@ -211,46 +318,94 @@ class HierarchicalQP:
         lo: np.ndarray | None,
         hi: np.ndarray | None,
     ) -> np.ndarray:
+        """w* of level k (lo ≤ C w ≤ hi, C None: a box on w), solved in the whitened y."""
         r = P.shape[0]
-        if self.use_workspace:
-            if C is None or lo is None or hi is None or C.shape[0] == 0:
-                if C is None and lo is not None and hi is not None:
-                    C = np.eye(r)
-                else:  # no constraint: a box at ±1e10 keeps OSQP's A non-empty
-                    C, lo, hi = np.eye(r), np.full(r, -_BIG), np.full(r, _BIG)
+        T, Py, qy = _whiten(P, q)
+        if lo is None or hi is None or (C is not None and C.shape[0] == 0):
+            # no constraint: a box at ±1e10 keeps OSQP's A non-empty
+            Cw, lw, uw = np.eye(r), np.full(r, -_BIG), np.full(r, _BIG)
+        else:
+            Cw, lw, uw = (np.eye(r) if C is None else C), lo, hi
+        Cy = Cw.dot(T)
+        name = self.stack.qp_solver
+        x: np.ndarray | None = None
+        if name == "osqp":
+            y, status = self._osqp(k, Py, qy, Cy, lw, uw, self.options)
+            if y is None and not self._is_infeasible(status):
+                # the explicit fallback (module doc), two cold starts: the whitened QP
+                # with a fixed rho = 1 (the adaptive rho stalls on a few vertices), then
+                # the QP in w, taken only if OSQP's polishing succeeded (an exact
+                # active-set solution; unpolished, ADMM's answer in w may be far off)
+                self.fallbacks += 1
+                y, status = _osqp_once(Py, qy, Cy, lw, uw, {**self.options, **OSQP_FALLBACK})
+                if y is None:
+                    x, status = _osqp_once(P, q, Cw, lw, uw, self.options, polished=True)
+        elif name == "proxqp":
+            y, status = _proxqp(Py, qy, Cy, lw, uw, self.options)
+        else:
+            y, status = self._qpsolvers(Py, qy, Cy, lw, uw, self.options)
+        if y is not None:
+            x = T.dot(y)
+        if x is None:
+            cls = InfeasibleError if self._is_infeasible(status) else SolverError
+            raise cls(
+                f"{name} failed on level {k} ({self.stack.levels[k].name!r}): {status}",
+                problem=self._problem(P, q, C, lo, hi),
+                level=k,
+            )
+        return x
+
+    @staticmethod
+    def _is_infeasible(status: str) -> bool:
+        return "infeasible" in status.lower()
+
+    def _osqp(
+        self,
+        k: int,
+        P: np.ndarray,
+        q: np.ndarray,
+        C: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        settings: dict[str, Any],
+    ) -> tuple[np.ndarray | None, str]:
+        """OSQP on lo ≤ C y ≤ hi: the level's workspace, or qpsolvers (one-shot)."""
+        if self.use_workspace and settings is self.options:
             ws = self._ws.get(k)
             if ws is None:
                 ws = self._ws[k] = _OSQPLevel()
-            x, info = ws.solve(P, q, C, lo, hi, self.options)
+            x, info = ws.solve(P, q, C, lo, hi, settings)
             if x is None:
-                problem = self._problem(P, q, C, lo, hi)
-                ws.shape = None  # start afresh next time
-                cls = InfeasibleError if "infeasible" in str(info.status) else SolverError
-                raise cls(
-                    f"OSQP failed on level {k} ({self.stack.levels[k].name!r}): {info.status}",
-                    problem=problem,
-                    level=k,
-                )
-            return x
+                ws.shape = None  # start afresh next time, not from a failed iterate
+            return x, str(info.status)
+        return self._qpsolvers(P, q, C, lo, hi, settings)
+
+    def _qpsolvers(
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        C: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        settings: dict[str, Any],
+    ) -> tuple[np.ndarray | None, str]:
         import qpsolvers
 
         problem = self._problem(P, q, C, lo, hi)
-        if self.stack.qp_solver == "osqp":  # OSQP wants csc matrices
+        name = self.stack.qp_solver
+        if name == "osqp":  # OSQP wants csc matrices
             import scipy.sparse as sp
 
             problem.P = sp.csc_matrix(problem.P)
             if problem.G is not None:
                 problem.G = sp.csc_matrix(problem.G)
-        with contextlib.redirect_stdout(_NULL):
-            sol = qpsolvers.solve_problem(problem, solver=self.stack.qp_solver, **self.options)
+        with contextlib.redirect_stdout(_NULL), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # qpsolvers warns of a status we report
+            sol = qpsolvers.solve_problem(problem, solver=name, **settings)
         if not sol.found or sol.x is None:
-            raise SolverError(
-                f"{self.stack.qp_solver} found no solution on level {k} "
-                f"({self.stack.levels[k].name!r})",
-                problem=problem,
-                level=k,
-            )
-        return np.asarray(sol.x, dtype=float)
+            info = sol.extras.get("info") if isinstance(sol.extras, dict) else None
+            return None, str(getattr(info, "status", "no solution found"))
+        return np.asarray(sol.x, dtype=float), "solved"
 
     # -------------------------------------------------------------- drivers
     def _run(self, state: State, dt: float, stop: int | None) -> Any:
