@@ -136,7 +136,7 @@ class LiveView:
                 np.vstack(
                     extent
                     + ([] if path_points is None else list(path_points))
-                    + [scene.camera_pose(c)[:3, 3] for c in self.cameras if _fixed(c)]
+                    + [scene.camera_pose(c)[:3, 3] for c in self.cameras if scene.is_fixed(c)]
                 )
             )
             scene.style(self.vis, eye, target)
@@ -221,11 +221,3 @@ class LiveView:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _fixed(camera: Any) -> bool:
-    try:
-        scene.camera_pose(camera)
-    except Exception:
-        return False
-    return True

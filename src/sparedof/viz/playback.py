@@ -329,7 +329,7 @@ def build(
     extent.append(np.zeros(3))
     if path_pts is not None:
         extent += list(path_pts)
-    extent += [scene.camera_pose(c)[:3, 3] for c in cams if _fixed(c)]
+    extent += [scene.camera_pose(c)[:3, 3] for c in cams if scene.is_fixed(c)]
     eye, target = scene.default_view(np.vstack(extent))
     scene.style(vis, eye, target)
     scene.draw_robot(vis, geom)
@@ -382,14 +382,6 @@ def build(
         eye=eye,
         target=target,
     )
-
-
-def _fixed(camera: Any) -> bool:
-    try:
-        scene.camera_pose(camera)
-    except Exception:
-        return False
-    return True
 
 
 # ---------------------------------------------------------------- outputs

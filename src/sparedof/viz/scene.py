@@ -294,6 +294,11 @@ def camera_pose(camera: Any, q: np.ndarray | None = None) -> np.ndarray:
     return np.array(T, dtype=float)
 
 
+def is_fixed(camera: Any) -> bool:
+    """True for a camera fixed in the world (its pose needs no configuration)."""
+    return not bool(getattr(camera, "is_attached", False))
+
+
 def frustum_segments(camera: Any, depth: float = 0.25) -> np.ndarray:
     """The frustum's line segments in the camera frame, m.
 
