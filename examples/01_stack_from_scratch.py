@@ -37,7 +37,7 @@ servo = AdaptiveVisualServo(FeatureSensor(features), target, estimator, gain=10.
 posture = Posture(robot, {"joint3": -np.pi / 3}, gain=1.0)
 # beside the posture, a small multisine in what the servo spares keeps its estimator
 # seeing that motion there does nothing (persistent excitation: no drift, no release)
-dither = Probe(estimator, amplitude=0.05, directions="all", threshold=1e12, name="dither")
+dither = Probe.dither(estimator, amplitude=0.05)
 stack = sd.Stack([servo, sd.Level([posture, dither])], limits=[JointLimits(robot)])
 
 log = sd.Simulation(robot, stack, dt=0.033, q0=q0).run(duration, progress=False)

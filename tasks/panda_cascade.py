@@ -308,14 +308,11 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         # persistent excitation in what is left: the posture's level also asks for a
         # small multisine, so the estimators keep seeing that motion along their null
         # spaces does nothing (without it P winds up there and the estimates drift)
-        dither = Probe(
+        dither = Probe.dither(
             servos[0].estimator,
-            amplitude=params["dither"],
-            frequency=params["probe_frequency"],
-            directions="all",
-            threshold=1e12,
+            params["dither"],
+            params["probe_frequency"],
             seed=params["seed"] + 1,
-            name="dither",
         )
         levels[-1] = Level([levels[-1], Switchable(dither, on=not params["probe"])], name=POSTURE)
     events = []

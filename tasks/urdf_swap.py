@@ -242,14 +242,8 @@ def build(params: dict[str, Any]) -> Scenario:
         # persistent excitation in what the servo spares: the posture's level also asks
         # for a small multisine, so the estimator keeps seeing that motion along N does
         # nothing (without it P winds up there and the estimate of N drifts)
-        dither = Probe(
-            estimator,
-            amplitude=params["dither"],
-            frequency=params["probe_frequency"],
-            directions="all",
-            threshold=1e12,
-            seed=params["seed"] + 1,
-            name="dither",
+        dither = Probe.dither(
+            estimator, params["dither"], params["probe_frequency"], seed=params["seed"] + 1
         )
         lowest = Level([lowest, Switchable(dither, on=False)], name="posture+dither")
     stack = Stack(

@@ -127,6 +127,33 @@ class Probe(Task):
         self.finished_at: float | None = None
         self.min_excitation = 0.0
 
+    @classmethod
+    def dither(
+        cls,
+        estimator: Any,
+        amplitude: float,
+        frequency: float = 2.0,
+        *,
+        seed: int = 0,
+        name: str = "dither",
+    ) -> Probe:
+        """A never-finishing multisine over every joint direction, for a low level.
+
+        The stack confines it to what the levels above spare, so it is a persistent
+        excitation of the redundant directions: the estimator keeps seeing that motion
+        along its null space does nothing (without it P winds up there and the latched
+        null space drifts). Put it in the lowest task's ``Level``.
+        """
+        return cls(
+            estimator,
+            amplitude=amplitude,
+            frequency=frequency,
+            directions="all",
+            threshold=1e12,  # never reached: the dither never finishes
+            seed=seed,
+            name=name,
+        )
+
     @property
     def size(self) -> int | None:
         return None  # the number of rows changes as directions become known
