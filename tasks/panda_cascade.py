@@ -425,8 +425,13 @@ def cascade_report(log: Any) -> dict[str, Any]:
     }
 
 
-def format_cascade(name: str, rep: dict[str, Any]) -> str:
-    """The report as a few lines of text."""
+def report(log: Any) -> dict[str, Any]:
+    """The scenario's summary fields (``summary[run]["report"]``): the cascade report."""
+    return cascade_report(log)
+
+
+def format_report(name: str, rep: dict[str, Any]) -> str:
+    """The cascade report as a few lines of text (printed after the run table)."""
     dims = " → ".join(str(d) for d in rep["dims"])
     lines = [f"{name}: cascade of free dimensions {dims}"]
     for lv in rep["levels"]:
@@ -448,7 +453,7 @@ def format_cascade(name: str, rep: dict[str, Any]) -> str:
 
 
 def figures(logs: dict[str, Any], out: Path) -> list[Path]:
-    """``cascade.png``: free dimensions over time and null-space angles, per run; prints it."""
+    """``cascade.png``: free dimensions over time and null-space angles, per run."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -458,7 +463,6 @@ def figures(logs: dict[str, Any], out: Path) -> list[Path]:
     fig, axes = plt.subplots(2, len(logs), figsize=(6 * len(logs), 6.5), squeeze=False)
     for col, (name, log) in enumerate(logs.items()):
         rep = cascade_report(log)
-        print(format_cascade(name, rep))
         rec = log.tasks[MONITOR]
         n = log.q.shape[1]
         ax = axes[0, col]

@@ -99,3 +99,22 @@ def test_run_with_live_view(capsys: pytest.CaptureFixture[str]) -> None:
     # the command closes its live view when the run is over: nothing is left listening
     with pytest.raises(OSError):
         urllib.request.urlopen(url, timeout=2)
+
+
+def test_scenario_report_is_printed_and_saved(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "cascade.json"
+    argv = [
+        "run",
+        str(find_task_file("panda_cascade.py")),
+        "--param",
+        "duration=3",
+        "--param",
+        "solver=pinv",
+    ]
+    assert main([*argv, "--json", str(out)]) == 0
+    assert "cascade of free dimensions 7 → 4" in capsys.readouterr().out
+    (run,) = json.loads(out.read_text()).values()
+    assert run["report"]["dims"][:2] == [7, 4]
+    assert [lv["name"] for lv in run["report"]["levels"]] == ["hand", "hand2", "posture"]

@@ -87,6 +87,8 @@ def _execute(
     for name in summary:
         summary[name]["parameters"] = scenario.parameters
         summary[name]["scenario"] = scenario.name
+        if sf.report is not None:
+            summary[name]["report"] = sf.report(logs[name])
     written: list[Path] = []
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -104,6 +106,10 @@ def _execute(
     if not quiet:
         print(f"{scenario.name}: {sf.description}")
         print(format_table(summary))
+        if sf.format_report is not None:
+            for name in summary:
+                if "report" in summary[name]:
+                    print(sf.format_report(name, summary[name]["report"]))
         for p in written:
             print(f"wrote {p}")
     return summary, written

@@ -12,7 +12,10 @@ A scenario file is a plain Python module that defines
 - ``build(params: dict) -> Scenario``: the simulations to run, built from the
   resolved parameters (every declared name present, typed);
 - optionally ``figures(logs: dict[str, Log], out: Path) -> list[Path]``: extra
-  figures, written when the runner is given an output folder.
+  figures, written when the runner is given an output folder;
+- optionally ``report(log: Log) -> dict``: scenario-specific summary fields of one run
+  (JSON-serialisable), stored as ``summary[run]["report"]``, and
+  ``format_report(run_name, report) -> str``, printed after the table.
 
 A :class:`Scenario` is a list of :class:`Run`: a named ``Simulation``, how long to
 run it, and what its report should look at (the primary task, joint goals). The
@@ -276,6 +279,12 @@ class ScenarioFile:
         self._build: Callable[[dict[str, Any]], Scenario] = build
         fig = getattr(module, "figures", None)
         self.figures: Callable[..., Any] | None = fig if callable(fig) else None
+        rep = getattr(module, "report", None)
+        self.report: Callable[[Any], dict[str, Any]] | None = rep if callable(rep) else None
+        fmt = getattr(module, "format_report", None)
+        self.format_report: Callable[[str, dict[str, Any]], str] | None = (
+            fmt if callable(fmt) else None
+        )
 
     def resolve(self, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The declared defaults with ``overrides`` applied, parsed and checked.
