@@ -97,11 +97,12 @@ def test_without_probe_unknown_directions_are_kept(cascade) -> None:
     assert hand["angle_deg"] < 10.0  # what it does spare is truly redundant
 
 
-def test_figure_and_printout(cascade, logs, tmp_path: Path, capsys) -> None:
+def test_figure_and_printout(cascade, logs, tmp_path: Path) -> None:
     (path,) = cascade.module.figures(logs, tmp_path)
     assert path.name == "cascade.png" and path.stat().st_size > 20_000
-    out = capsys.readouterr().out
-    assert "7 → 4 → 2 → 0" in out and "hand2" in out
+    name, log = next(iter(logs.items()))
+    text = cascade.module.format_report(name, cascade.module.report(log))
+    assert "7 → 4 → 2 → 0" in text and "hand2" in text
 
 
 def test_probe_excites_every_direction_then_steps_aside() -> None:
