@@ -522,17 +522,11 @@ def _stack_tasks(stack: Any) -> list[Any]:
     return out
 
 
-def _attr(task: Any, name: str) -> Any:
-    """A task's public attribute, else its private one (tasks keep sensor/target as _x)."""
-    value = getattr(task, name, None)
-    return value if value is not None else getattr(task, f"_{name}", None)
-
-
 def _features_of(task: Any) -> Any:
     """The ImageFeatures behind a visual-servo task (adaptive or model-based), or None."""
-    feats = _attr(task, "features")
+    feats = getattr(task, "features", None)
     if feats is None:
-        feats = getattr(_attr(task, "sensor"), "features", None)
+        feats = getattr(getattr(task, "sensor", None), "features", None)
     return feats if hasattr(feats, "points_world") else None
 
 
@@ -541,7 +535,7 @@ def _world_points_of(
 ) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[float], np.ndarray]] | None:
     """(q -> points (P,3), t -> targets (P,3)) for a visual-servo task with a world target."""
     feats = _features_of(task)
-    target_points = getattr(_attr(task, "target"), "points", None)
+    target_points = getattr(getattr(task, "target", None), "points", None)
     if feats is None or not callable(target_points):
         return None
     return feats.points_world, target_points
