@@ -30,13 +30,14 @@ even at eps 1e-7; the task velocities J_k v are right to ~1e-8 either way.)
 The truncation of σ below the rank tolerance is the same as in pinv, so with no
 active limit the two resolutions give the same velocity.
 
-**Whitening.** The solvers see each level in the variable y, w = T y, where the
+**Whitening.** OSQP and proxqp see each level in the variable y, w = T y, where the
 Hessian Tᵀ P T is I (T = V diag(d)^{-1/2} from the eigenpairs of P, d floored at 1e-8
 of the largest): the same optimum. P = AᵀA + λ²I of a low-rank level (a posture row
 in the 4-dim free space of a position task, λ = 1e-3) has condition σ²/λ² ~ 1e5:
 its QP is nearly an LP whose optimum sits on the limits. Given P as is, OSQP's ADMM
 hit max_iter on such levels, or stopped "solved" up to 0.4 rad/s away from the
 optimum along the flat directions, and proxqp's error there is ~eps/λ².
+Active-set solvers (daqp, quadprog) factor P themselves and get the level in w.
 ``build_qp`` and ``SolverError.problem`` give the level in w, as documented.
 
 ``qp_solver="osqp"`` with ``osqp_workspace=True`` (the default) keeps one
@@ -45,8 +46,8 @@ between steps (warm start); ``osqp_workspace=False`` goes through
 ``qpsolvers.solve_problem``. OSQP runs with eps_abs = eps_rel = 1e-7 and
 solution polishing, so its active-set answer is accurate to ~1e-9.
 **OSQP fallback** (explicit, counted in ``HierarchicalQP.fallbacks``): whitening
-moves the flat curvature into nearly parallel constraint rows, and on up to 1 solve
-in 200 of these levels OSQP's adaptive rho stalls (max_iter). Then the level is
+moves the flat curvature into nearly parallel constraint rows, and on 0.1-0.6 % of
+the solves of these levels OSQP's adaptive rho stalls (max_iter). Then the level is
 solved once more from a cold start with rho = 1 fixed (``OSQP_FALLBACK``), and if
 that fails too, in w as given, where the result counts only if OSQP's polishing
 succeeded (an exact active-set solution). If both fail, ``SolverError`` is raised
@@ -117,12 +118,30 @@ def _whiten(P: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     I (eigenvalues floored at 1e-8 of the largest, for λ = 0): the same optimum,
     found in ~100 OSQP iterations, polished to ~1e-10.
     """
+    d, V = _eigh(P)
+    df = np.maximum(d, _FLOOR * d[-1])
+    T = V / np.sqrt(df)
+    return T, np.diag(d / df), T.T.dot(q)  # Tᵀ P T, exactly I unless floored
+
+
+_WHITENED = ("osqp", "proxqp")  # first-order / proximal: their convergence needs it;
+# active-set solvers (daqp, quadprog) factor P themselves and get it as is
+
+
+def _eigh(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (ascending) and eigenvectors of the symmetric P."""
+    if _eigh_lo is not None:
+        d, V = _eigh_lo(P, signature="d->dd")  # numpy's kernel, without its checks
+        return d, V
     d, V = np.linalg.eigh(P)
-    np.maximum(d, _FLOOR * d[-1], out=d)
-    T = V / np.sqrt(d)
-    Py = T.T.dot(P).dot(T)
-    Py = 0.5 * (Py + Py.T)
-    return T, Py, T.T.dot(q)
+    return d, V
+
+
+_eigh_lo: Any = None
+with contextlib.suppress(ImportError, AttributeError):
+    from numpy.linalg import _umath_linalg
+
+    _eigh_lo = _umath_linalg.eigh_lo
 
 
 def _proxqp(
@@ -318,16 +337,18 @@ class HierarchicalQP:
         lo: np.ndarray | None,
         hi: np.ndarray | None,
     ) -> np.ndarray:
-        """w* of level k (lo ≤ C w ≤ hi, C None: a box on w), solved in the whitened y."""
+        """w* of level k (lo ≤ C w ≤ hi, C None: a box on w); OSQP and proxqp solve
+        it in the whitened y (module doc)."""
         r = P.shape[0]
-        T, Py, qy = _whiten(P, q)
+        name = self.stack.qp_solver
+        white = name in _WHITENED
+        T, Py, qy = _whiten(P, q) if white else (P, P, q)  # (T unused unwhitened)
         if lo is None or hi is None or (C is not None and C.shape[0] == 0):
             # no constraint: a box at ±1e10 keeps OSQP's A non-empty
             Cw, lw, uw = np.eye(r), np.full(r, -_BIG), np.full(r, _BIG)
         else:
             Cw, lw, uw = (np.eye(r) if C is None else C), lo, hi
-        Cy = Cw.dot(T)
-        name = self.stack.qp_solver
+        Cy = Cw.dot(T) if white else Cw
         x: np.ndarray | None = None
         if name == "osqp":
             y, status = self._osqp(k, Py, qy, Cy, lw, uw, self.options)
@@ -342,10 +363,10 @@ class HierarchicalQP:
                     x, status = _osqp_once(P, q, Cw, lw, uw, self.options, polished=True)
         elif name == "proxqp":
             y, status = _proxqp(Py, qy, Cy, lw, uw, self.options)
-        else:
-            y, status = self._qpsolvers(Py, qy, Cy, lw, uw, self.options)
+        else:  # the level as build_qp gives it (a box on w as lb/ub at the top)
+            y, status = self._qpsolvers(P, q, C, lo, hi, self.options)
         if y is not None:
-            x = T.dot(y)
+            x = T.dot(y) if white else y
         if x is None:
             cls = InfeasibleError if self._is_infeasible(status) else SolverError
             raise cls(
@@ -384,9 +405,9 @@ class HierarchicalQP:
         self,
         P: np.ndarray,
         q: np.ndarray,
-        C: np.ndarray,
-        lo: np.ndarray,
-        hi: np.ndarray,
+        C: np.ndarray | None,
+        lo: np.ndarray | None,
+        hi: np.ndarray | None,
         settings: dict[str, Any],
     ) -> tuple[np.ndarray | None, str]:
         import qpsolvers
