@@ -119,7 +119,7 @@ def test_osqp_fallback_is_explicit_and_counted(panda):
     stack = Stack(reach_and_push(panda, goal, push), limits=[limits], solver="qp",
                   qp_options=opts)  # fmt: skip
     v = stack.solve(state, 0.01)
-    assert stack._qp.fallbacks == 1 and stack.report[1].solved_by == "osqp"
+    assert stack.qp_fallbacks == 1 and stack.report[1].solved_by == "osqp"
     ref = Stack(reach_and_push(panda, goal, push), limits=[limits], solver="qp",
                 qp_solver="daqp").solve(state, 0.01)  # fmt: skip
     np.testing.assert_allclose(v, ref, atol=1e-6)
@@ -142,7 +142,7 @@ def test_genuine_failure_still_raises_with_the_problem(panda, solver, options):
     assert problem.P.shape[0] == (7 if level == 0 else 4)  # w, in the free space
     assert qpsolvers.solve_problem(problem, solver="daqp").found
     if solver == "osqp":
-        assert stack._qp.fallbacks == 1  # tried once more, then gave up
+        assert stack.qp_fallbacks == 1  # tried once more, then gave up
 
 
 def test_unknown_proxqp_option_names_the_valid_ones(panda):

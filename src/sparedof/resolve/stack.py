@@ -288,6 +288,12 @@ class Stack:
         self._qp: Any = None  # sparedof.resolve.qp.HierarchicalQP, built on first use
 
     @property
+    def qp_fallbacks(self) -> int:
+        """OSQP level solves so far that needed the explicit fallback (see resolve/qp.py);
+        0 for pinv or before the first QP solve."""
+        return 0 if self._qp is None else int(self._qp.fallbacks)
+
+    @property
     def tasks(self) -> list[Task]:
         """Every task of the stack, highest priority first (limits not included)."""
         return [t for lv in self.levels for t in lv.tasks]
