@@ -49,6 +49,8 @@ import numpy as np
 from sparedof.errors import ConfigurationError
 from sparedof.tasks.base import State, Task, check_positive
 
+_NEVER = 1e12  # a dither's threshold: never reached, so a dither never finishes
+
 
 class Probe(Task):
     """A top-priority excitation of the directions an estimator has not seen.
@@ -119,9 +121,14 @@ class Probe(Task):
         rng = np.random.default_rng(seed)
         self._phase = rng.uniform(0.0, 2.0 * math.pi, n)
         self._omega = 2.0 * math.pi * self.frequency * (1.0 + np.arange(n) / max(1, n - 1))
-        self._V = np.zeros((n, 0))
-        self._J = np.zeros((1, n))
-        self._e = np.zeros(1)
+        self._none = np.zeros((n, 0))
+        self._all = np.eye(n)
+        self._all.flags.writeable = False
+        self._zero_row = np.zeros((1, n))
+        self._zero = np.zeros(1)
+        self._V = self._none
+        self._J = self._zero_row
+        self._e = self._zero
         self._t_obs: float | None = None
         self.active = True
         self.finished_at: float | None = None
@@ -149,7 +156,7 @@ class Probe(Task):
             amplitude=amplitude,
             frequency=frequency,
             directions="all",
-            threshold=1e12,  # never reached: the dither never finishes
+            threshold=_NEVER,
             seed=seed,
             name=name,
         )
@@ -164,27 +171,40 @@ class Probe(Task):
         if self._t_obs == t:
             return
         self._t_obs = t
-        self._V = np.zeros((self.n, 0))
+        self._V = self._none
         if self.active and t >= self.start:
-            E = np.asarray(self.source.excitation, dtype=float)
-            w, Q = np.linalg.eigh(0.5 * (E + E.T))
-            self.min_excitation = float(w[0])
             over = self.duration is not None and t >= self.start + self.duration
-            if w[0] >= self.threshold or over:
-                self.active = False
-                self.finished_at = t
-            elif self.directions == "all":
-                self._V = Q
+            E = self.source.excitation
+            if self.directions == "all":
+                # every direction: V = I, so only λ_min(E) is needed, and not even that
+                # for a dither (its threshold is never reached)
+                if self.threshold < _NEVER:
+                    self.min_excitation = float(np.linalg.eigvalsh(0.5 * (E + E.T))[0])
+                if self.min_excitation >= self.threshold or over:
+                    self.active = False
+                    self.finished_at = t
+                else:
+                    self._V = self._all
             else:
-                self._V = Q[:, w < self.threshold]
+                w, Q = np.linalg.eigh(0.5 * (E + E.T))
+                self.min_excitation = float(w[0])
+                if w[0] >= self.threshold or over:
+                    self.active = False
+                    self.finished_at = t
+                else:
+                    self._V = Q[:, w < self.threshold]
         k = self._V.shape[1]
         if k == 0:
-            self._J = np.zeros((1, self.n))
-            self._e = np.zeros(1)
+            self._J = self._zero_row
+            self._e = self._zero
             return
         s = self.amplitude * np.sin(self._omega * t + self._phase)
-        self._J = self._V.T.copy()
-        self._e = self._V.T @ s  # gain 1: K e is the probe velocity in span(V)
+        if self._V is self._all:
+            self._J = self._all
+            self._e = s  # gain 1: K e is the probe velocity
+        else:
+            self._J = self._V.T.copy()
+            self._e = self._V.T @ s  # gain 1: K e is the probe velocity in span(V)
 
     def error(self, state: State) -> np.ndarray:
         """Vᵀ a s(t), rad/s (one entry per probed direction; a single 0 when done)."""
