@@ -79,6 +79,7 @@ the noise. Without it nothing is detected, rather than something false.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -260,7 +261,8 @@ class Detector:
         if self._noisy:  # the noise-induced error covariance of a row of Ĵ (P if not kept)
             err = getattr(est, "_error_matrix", None) or est._P_matrix
             self._P = err()
-        _, s, Vt = np.linalg.svd(J, full_matrices=True)
+        # Vt (n, n) whole: the thin SVD has it when m >= n (and is cheaper)
+        _, s, Vt = np.linalg.svd(J, full_matrices=J.shape[0] < n)
         sig = np.zeros(n)
         sig[: s.size] = s
         k = self._N.shape[1]
@@ -282,7 +284,7 @@ class Detector:
                 else:
                     self._N = T  # the whole trailing subspace: any basis of it will do
             # ‖Ĵ N‖₂: the largest trailing σ when N is exactly the trailing subspace
-            along = float(sig[r]) if tracking and not u else float(np.linalg.norm(J @ self._N, 2))
+            along = float(sig[r]) if tracking and not u else _norm2(J.dot(self._N))
 
             # The reference σ is the larger of now and at the latch, so that kept
             # directions still converging towards zero (a redundancy about to grow)
@@ -321,10 +323,9 @@ class Detector:
         self._pending = 0
         self._N, self._unknown = N, unknown
         self._hits = 0
-        kept = np.linalg.svd(J @ _complement(N), compute_uv=False)
-        kept = kept[kept > 1e-9 * max(float(kept.max(initial=0.0)), 1e-300)]
+        kept = _kept_singular_values(J, N)
         self._ref_sigma = float(kept.min()) if kept.size else 0.0
-        self._ref_along = float(np.linalg.norm(J @ N, 2))
+        self._ref_along = _norm2(J.dot(N))
         return DetectionEvent(step, "detect", _readonly(N), self.name, _readonly(unknown))
 
     def _unc(self, T: np.ndarray) -> float:
@@ -360,11 +361,10 @@ class Detector:
         Directions with structurally zero gain (e.g. the unused joints of an
         m < n prior) are left out of the reference.
         """
-        s_keep = np.linalg.svd(J @ _complement(N), compute_uv=False)
-        s_keep = s_keep[s_keep > 1e-9 * max(float(s_keep.max(initial=0.0)), 1e-300)]
+        s_keep = _kept_singular_values(J, N)
         if s_keep.size == 0:
             return True
-        return float(np.linalg.norm(J @ N, 2)) < self._small_ratio * float(s_keep.min())
+        return _norm2(J.dot(N)) < self._small_ratio * float(s_keep.min())
 
     _small_ratio = 0.2
     #: Whether candidates must be small against all that is kept (the pivot detector,
@@ -372,10 +372,23 @@ class Detector:
     check_small = True
 
 
-def _complement(N: np.ndarray) -> np.ndarray:
-    """An orthonormal basis of the orthogonal complement of span(N)."""
-    Q, _ = np.linalg.qr(N, mode="complete")
-    return Q[:, N.shape[1] :]
+def _norm2(M: np.ndarray) -> float:
+    """‖M‖₂, the largest singular value (a vector norm for one column: no SVD)."""
+    if M.shape[1] == 1:
+        c = M[:, 0]
+        return math.sqrt(float(c.dot(c)))
+    return float(np.linalg.norm(M, 2))
+
+
+def _kept_singular_values(J: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """The nonzero singular values of Ĵ on the complement of span(N) (orthonormal N).
+
+    Those of Ĵ (I − N Nᵀ): the same as of Ĵ Q for an orthonormal basis Q of the
+    complement, plus k zeros, which the relative cut drops with any structurally
+    zero ones (e.g. the unused joints of an m < n prior). No QR needed.
+    """
+    s = np.linalg.svd(J - J.dot(N).dot(N.T), compute_uv=False)
+    return s[s > 1e-9 * max(float(s.max(initial=0.0)), 1e-300)]
 
 
 def _closest(T: np.ndarray, N: np.ndarray) -> np.ndarray:
@@ -430,35 +443,37 @@ class GapDetector(Detector):
             if float(d.max()) <= self.trigger_ratio * float(d.min()):  # type: ignore[operator]
                 return []
             self._triggered = True
-        if sig[0] <= 0.0:
+        sl = sig.tolist()
+        if sl[0] <= 0.0:
             return []
         # Every boundary with a gap, most directions first. The caller takes the
         # first whose excited part is small against all that is kept (unknown
         # directions included): a weak but real σ (σ₃ of the paper's J is 0.13 σ₂)
         # next to a never-excited prior direction is not a rank boundary.
         out: list[np.ndarray] = []
-        for r in range(1, sig.size):
-            if self._significant(float(sig[r]), float(sig[r - 1]), Vt[r:].T, Vt[r - 1 : r].T):
+        gap = self.gap
+        for r in range(1, len(sl)):
+            if sl[r] < gap * sl[r - 1] and (
+                not self._noisy or self._significant(sl[r], sl[r - 1], Vt[r:].T, Vt[r - 1 : r].T)
+            ):
                 out.append(Vt[r:].T)
         return out
 
     def _significant(self, small: float, kept: float, T: np.ndarray, v: np.ndarray) -> bool:
         """Whether ‖Ĵ T‖ = ``small`` is a gap below the kept singular value ``kept``
         (v its direction): the ratio test, and under noise the confidence tests."""
-        if not self._noisy:
-            return small < self.gap * kept
-        z = self.confidence
-        u = self._unc(T)
         if not small < self.gap * kept:
             return False
-        return small + z * u <= self.resolution * kept and kept >= 2.0 * z * self._unc(v)
+        if not self._noisy:
+            return True
+        z = self.confidence
+        return small + z * self._unc(T) <= self.resolution * kept and kept >= 2.0 * z * self._unc(v)
 
     def _still_small(self, J: np.ndarray, N: np.ndarray) -> bool:
-        s_keep = np.linalg.svd(J @ _complement(N), compute_uv=False)
-        s_keep = s_keep[s_keep > 1e-9 * max(float(s_keep.max(initial=0.0)), 1e-300)]
+        s_keep = _kept_singular_values(J, N)
         if s_keep.size == 0:
             return True
-        along = float(np.linalg.norm(J @ N, 2))
+        along = _norm2(J.dot(N))
         if not self._noisy:
             return along < self._small_ratio * float(s_keep.min())
         return along < self._small_ratio * float(s_keep.min()) and (

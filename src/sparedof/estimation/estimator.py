@@ -80,13 +80,17 @@ import numpy as np
 from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError, check_finite
 from sparedof.estimation.detectors import DetectionEvent, Detector, make_detector
 from sparedof.estimation.ud import (
+    UNROLL_MAX_N,
     BiermanWork,
     PlainWork,
     bierman_update_array,
     bierman_update_lists,
+    cols_from_flat,
+    flat_from_cols,
     plain_update,
     ud_compose,
     ud_factor,
+    unrolled_bierman,
 )
 
 COVARIANCES = ("ud", "plain")
@@ -98,6 +102,8 @@ NOISE_SLOPE = 10.0
 ESTIMATED_NOISE_D_FLOOR = 1e5
 #: Default ``accumulate_slope`` with a detector, px/rad.
 ACCUMULATE_SLOPE = 50.0
+#: Accepted updates whose Δθ/|Δθ| wait before they are added to the excitation E.
+EXCITATION_BUFFER = 16
 
 
 def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
@@ -273,37 +279,62 @@ class JacobianEstimator:
         self._covariance = covariance
         self._dead2 = float(dead_zone) ** 2
         self._d_max = float(d_max)
-        self._J = J
-        self._e = np.empty(m)
-        self._dJ = np.empty((m, n))
+        # the gain of the last accepted update: one buffer for all forms, written in
+        # place by the covariance update (so K_{k-1} is read before it is overwritten)
+        self._K = np.zeros(n)
         self._py = covariance == "ud" and n <= python_max_n
+        self._unrolled = False
         if covariance == "plain":
             self._Pm = P
             self._pwork = PlainWork(n)
+            self._pwork.K = self._K
         elif self._py:
             self._Ucols = [[float(U[i, j]) for i in range(j)] for j in range(n)]
             self._dl = [float(x) for x in d]
+            # up to UNROLL_MAX_N joints, the kernel generated for n, on a flat U
+            self._unrolled = n <= UNROLL_MAX_N
+            if self._unrolled:
+                self._Ul = flat_from_cols(self._Ucols)
+                del self._Ucols
         else:
             self._Um, self._dm = U, d
             self._work = BiermanWork(n)
+            self._work.K = self._K
         self._detector = det
+        # every check of the base Detector runs only every ``refresh`` updates: the
+        # estimator calls it then only (a subclass overriding observe is called always)
+        self._observe_always = det is not None and type(det).observe is not Detector.observe
+        # excitation E = Σ Δθ Δθᵀ / |Δθ|², accumulated lazily: the rows Δθ/|Δθ| wait in
+        # a small buffer and are added as one product when E is read (or the buffer fills)
         self._E = np.zeros((n, n))
-        self._Eh = np.empty((n, n))
-        self._N = np.zeros((n, 0))
+        self._Hbuf = np.empty((EXCITATION_BUFFER, n))
+        self._Hk = 0
+        self._N = _ro(np.zeros((n, 0)))  # the latched N (a read-only copy), and its source
+        self._N_src: np.ndarray | None = None
+        self._Pr: np.ndarray | None = None  # I − N Nᵀ while latched
         self._events: list[DetectionEvent] = []
         self._steps = 0
-        self._K = np.zeros(n)
-        self._cache: dict[str, np.ndarray] = {}
-        # noise-induced error covariance of a row of Ĵ, in units of the noise of Δx
-        # (with a detector: its confidence gate reads it)
+        self._Jc: np.ndarray | None = None  # J as read (truncated), None: stale
+        self._svc: np.ndarray | None = None  # its singular values, None: stale
+        # noise-induced error covariance C of a row of Ĵ, in units of the noise of Δx
+        # (with a detector: its confidence gate reads it). Stored unsymmetrised and
+        # transposed, D (only its symmetric part is C), below Ĵ in one array W = [Ĵ; D]:
+        # both take a rank-1 update with the same right factor K, so one product does
+        # both, and one product W Δθ gives both Ĵ Δθ and D Δθ.
         self._track_C = det is not None
-        self._C = np.zeros((n, n))
-        self._Ch = np.empty(n)
-        self._CK = np.empty((n, n))
+        nc = n if self._track_C else 0
+        self._W = np.zeros((m + nc, n))
+        self._W[:m] = J
+        self._dW = np.empty((m + nc, n))
+        self._Ct = np.empty(n)  # Dᵀ Δθ, then a K
         # online noise estimate: a ring of |d_k|² / (6 m), px² (see the module doc)
         self._noise_given = None if noise_px is None else float(noise_px) ** 2
         self._noise_floor2 = float(noise_floor_px) ** 2
-        self._eprev: list[float] = [0.0] * m  # the last innovation e, px
+        # [e; g] of the rank-1 update of W (e = Δx − Ĵ Δθ the innovation, px;
+        # g = a K − 2 C Δθ): two buffers swapped at each update, so e_{k-1} is kept
+        self._vbuf = np.zeros((2, m + nc))
+        self._ei = 0
+        self._nt = np.empty(m)
         self._have_prev = False
         # only a detector reads the online estimate (and only when not given)
         self._est_noise = det is not None and noise_px is None
@@ -311,6 +342,33 @@ class JacobianEstimator:
         self._nfill = 0
         self._nnext = 0
         self._nvar: float | None = None  # cached median, None: stale
+        self._make_views()
+
+    # views of the buffers above (rebuilt after a copy: deepcopy does not keep views)
+    _VIEWS = ("_J", "_C", "_Krow", "_v", "_ve", "_vg", "_vcol", "_Hrows", "_kernel")
+
+    def _make_views(self) -> None:
+        m = self._m
+        self._J = self._W[:m]  # the untruncated RLS estimate Ĵ
+        self._C = self._W[m:]  # D (see __init__)
+        self._Krow = self._K.reshape(1, self._n)
+        self._v = list(self._vbuf)
+        self._ve = [v[:m] for v in self._v]
+        self._vg = [v[m:] for v in self._v]
+        self._vcol = [v.reshape(-1, 1) for v in self._v]
+        self._Hrows = list(self._Hbuf)
+        # generated code does not pickle: looked up again (cached) after a copy
+        self._kernel = unrolled_bierman(self._n) if self._py and self._unrolled else None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for name in self._VIEWS:
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._make_views()
 
     # ---------------------------------------------------------------- update
     def update(self, dtheta: Any, dx: Any) -> bool:
@@ -338,8 +396,8 @@ class JacobianEstimator:
             raise ShapeError("dtheta", f"({self._n},)", h.shape)
         if y.shape != (self._m,):
             raise ShapeError("dx", f"({self._m},)", y.shape)
-        s = float(h @ h)
-        sy = float(y @ y)
+        s = float(h.dot(h))
+        sy = float(y.dot(y))
         if not (math.isfinite(s) and math.isfinite(sy)):
             check_finite("dtheta", h)
             check_finite("dx", y)
@@ -354,7 +412,7 @@ class JacobianEstimator:
             self._acc_h += h
             self._acc_y += y
             self._acc_k += 1
-            s = float(self._acc_h @ self._acc_h)
+            s = float(self._acc_h.dot(self._acc_h))
             if s < self._acc_need and self._acc_k < self._acc_max:
                 return False
             h = self._acc_h.copy()
@@ -367,69 +425,93 @@ class JacobianEstimator:
             var = self._noise_var()
             if var > 0.0:  # no pivot beyond the one whose noise slopes reach noise_slope
                 d_max = min(d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
-        if self._covariance == "plain":
-            K = plain_update(self._Pm, h, self._rho, d_max, self._pwork)
-        elif self._py:
-            K = np.array(bierman_update_lists(self._Ucols, self._dl, h.tolist(), self._rho, d_max))
+        sample = self._est_noise and self._have_prev
+        K = self._K  # written in place by each form
+        if sample:  # c = K_{k−1}ᵀ Δθ_k, read before the update overwrites K
+            c1 = 1.0 - float(K.dot(h))
+        if self._py:
+            hl = h.tolist()
+            if self._kernel is not None:
+                K[:] = self._kernel(self._Ul, self._dl, hl, self._rho, d_max)
+            else:
+                K[:] = bierman_update_lists(self._Ucols, self._dl, hl, self._rho, d_max)
         else:
-            K = bierman_update_array(self._Um, self._dm, h, self._rho, d_max, self._work)
-        Kp = self._K
-        self._K = K
-        J = self._J
-        e = self._e
-        np.dot(J, h, out=e)
+            if self._covariance == "plain":
+                plain_update(self._Pm, h, self._rho, d_max, self._pwork)
+            else:
+                bierman_update_array(self._Um, self._dm, h, self._rho, d_max, self._work)
+        # Ĵ ← Ĵ + e Kᵀ, e = Δx − Ĵ Δθ; with C: D ← D + g Kᵀ (see __init__). The outer
+        # product as an (r,1)·(1,n) product: the same v_i K_j, without ufunc.outer overhead
+        W = self._W
+        ei = self._ei
+        e = self._ve[ei]
+        W.dot(h, out=self._v[ei])  # [Ĵ Δθ; D Δθ]
         np.subtract(y, e, out=e)
-        np.multiply.outer(e, K, out=self._dJ)
-        J += self._dJ
         if self._track_C:
             # E ← E (I − Δθ Kᵀ) + ν Kᵀ for the error E = Ĵ − J: per row,
-            # C ← (I − K Δθᵀ) C (I − Δθ Kᵀ) + K Kᵀ (a rank-2 update)
-            # C is stored unsymmetrised: only its symmetric part is C, so one outer
-            # product K (a K − 2 C h)ᵀ, a = Δθᵀ C Δθ + 1, does the update
-            C, Ch, CK = self._C, self._Ch, self._CK
-            np.dot(C, h, out=Ch)
-            Ch += h @ C
-            a = 0.5 * float(h @ Ch) + 1.0
-            Ch *= -1.0
-            Ch += a * K
-            np.multiply.outer(K, Ch, out=CK)
-            C += CK
-        # second difference against one estimate: d = e_prev (1 − c) − e, c = K_prevᵀ Δθ
+            # C ← (I − K Δθᵀ) C (I − Δθ Kᵀ) + K Kᵀ, a rank-2 update; with only the
+            # symmetric part of D meaning C, one rank-1 term g Kᵀ does it:
+            # g = a K − 2 C Δθ, a = Δθᵀ C Δθ + 1
+            g, t = self._vg[ei], self._Ct
+            h.dot(self._C, out=t)
+            np.add(g, t, out=g)  # 2 C Δθ = (D + Dᵀ) Δθ
+            a = 0.5 * float(h.dot(g)) + 1.0
+            np.multiply(K, a, out=t)
+            np.subtract(t, g, out=g)
+        self._vcol[ei].dot(self._Krow, out=self._dW)
+        np.add(W, self._dW, out=W)
         if self._est_noise:
-            self._noise_sample(e, Kp, h)
+            if sample:
+                # second difference against one estimate: d = e_prev (1 − c) − e
+                t = self._nt
+                np.multiply(self._ve[1 - ei], c1, out=t)
+                np.subtract(t, e, out=t)
+                buf = self._nbuf
+                i = self._nnext
+                buf[i] = float(t.dot(t)) / (6.0 * self._m)
+                self._nnext = i + 1 if i + 1 < len(buf) else 0
+                if self._nfill < len(buf):
+                    self._nfill += 1
+                if self._nfill < 16 or not i % 8:  # the median is refreshed every 8 updates
+                    self._nvar = None
+            self._ei = 1 - ei  # e becomes e_prev
+            self._have_prev = True
         self._steps += 1
-        if self._cache:
-            self._cache.clear()
+        self._Jc = self._svc = None
 
         det = self._detector
         if det is not None:
-            np.multiply.outer(h, h / s, out=self._Eh)
-            self._E += self._Eh
-            event = det.observe(self)
-            self._N = det.directions
-            if event is not None:
-                self._events.append(event)
+            k = self._Hk
+            np.multiply(h, 1.0 / math.sqrt(s), out=self._Hrows[k])
+            self._Hk = k + 1
+            if k + 1 == EXCITATION_BUFFER:
+                self._flush_excitation()
+            if self._observe_always or not self._steps % det.refresh:
+                event = det.observe(self)
+                if det.directions is not self._N_src:
+                    self._set_N(det.directions)
+                if event is not None:
+                    self._events.append(event)
         return True
 
-    def _noise_sample(self, e: np.ndarray, Kp: np.ndarray, h: np.ndarray) -> None:
-        """One |d_k|² / (6m) into the ring of the online noise estimate (module doc)."""
-        el = e.tolist()
-        if self._have_prev:
-            c1 = 1.0 - float(Kp @ h)
-            dd = 0.0
-            for a, b in zip(self._eprev, el, strict=True):
-                t = a * c1 - b
-                dd += t * t
-            buf = self._nbuf
-            i = self._nnext
-            buf[i] = dd / (6.0 * self._m)
-            self._nnext = i + 1 if i + 1 < len(buf) else 0
-            if self._nfill < len(buf):
-                self._nfill += 1
-            if self._nfill < 16 or not i % 8:  # the median is refreshed every 8 updates
-                self._nvar = None
-        self._eprev = el
-        self._have_prev = True
+    def _flush_excitation(self) -> None:
+        """Add the buffered rows Δθ/|Δθ| to E (as Σ r rᵀ, one product)."""
+        k = self._Hk
+        if k:
+            H = self._Hbuf[:k]
+            self._E += H.T.dot(H)
+            self._Hk = 0
+
+    def _set_N(self, N: np.ndarray | None) -> None:
+        """Take the detector's latched N (a read-only copy, and its projector)."""
+        self._N_src = N
+        if N is None or N.shape[1] == 0:
+            self._N = _ro(np.zeros((self._n, 0)))
+            self._Pr = None
+        else:
+            self._N = _ro(np.array(N, dtype=float))
+            self._Pr = np.eye(self._n) - self._N.dot(self._N.T)
+        self._Jc = self._svc = None
 
     def release(self) -> None:
         """Drop the latched redundancy (e.g. after a joint fault); records a release event."""
@@ -438,8 +520,7 @@ class JacobianEstimator:
         event = self._detector.release(self._steps)
         if event is not None:
             self._events.append(event)
-        self._N = np.zeros((self._n, 0))
-        self._cache.clear()
+        self._set_N(self._detector.directions)
 
     def copy(self) -> JacobianEstimator:
         """An independent deep copy (state, detector and history)."""
@@ -448,12 +529,15 @@ class JacobianEstimator:
     # ---------------------------------------------------------------- state
     @property
     def J(self) -> np.ndarray:
-        """(m, n) current estimate, read-only; truncated to the latched rank: Ĵ (I − N Nᵀ)."""
-        c = self._cache.get("J")
+        """(m, n) current estimate, read-only; truncated to the latched rank: Ĵ (I − N Nᵀ).
+
+        Built when first read after a change (a new array each time, so an earlier
+        read is a snapshot that stays as it was)."""
+        c = self._Jc
         if c is None:
-            N = self._N
-            c = self._J - (self._J @ N) @ N.T if N.shape[1] else self._J.copy()
-            c = self._cache["J"] = _ro(c)
+            c = self._J.copy() if self._Pr is None else self._J.dot(self._Pr)
+            c.flags.writeable = False
+            self._Jc = c
         return c
 
     @property
@@ -489,9 +573,9 @@ class JacobianEstimator:
     @property
     def singular_values(self) -> np.ndarray:
         """Singular values of :attr:`J`, descending (cached until the next update)."""
-        c = self._cache.get("sv")
+        c = self._svc
         if c is None:
-            c = self._cache["sv"] = _ro(np.linalg.svd(self.J, compute_uv=False))
+            c = self._svc = _ro(np.linalg.svd(self.J, compute_uv=False))
         return c
 
     @property
@@ -522,8 +606,9 @@ class JacobianEstimator:
 
     @property
     def redundant_directions(self) -> np.ndarray:
-        """(n, k) orthonormal joint-space basis of the latched redundancy, k >= 0."""
-        return _ro(self._N.copy())
+        """(n, k) orthonormal joint-space basis of the latched redundancy, k >= 0
+        (read-only; a new array whenever it changes)."""
+        return self._N
 
     @property
     def unknown_directions(self) -> np.ndarray:
@@ -555,6 +640,7 @@ class JacobianEstimator:
     @property
     def excitation(self) -> np.ndarray:
         """(n, n) Σ Δθ Δθᵀ / |Δθ|² over accepted updates (accumulated with a detector only)."""
+        self._flush_excitation()
         return _ro(self._E.copy())
 
     @property
@@ -577,6 +663,7 @@ class JacobianEstimator:
         return self._J
 
     def _excitation(self) -> np.ndarray:
+        self._flush_excitation()
         return self._E
 
     def _noise_var(self) -> float:
@@ -634,7 +721,8 @@ class JacobianEstimator:
             return self._plain_factor()[0]
         if self._py:
             U = np.eye(self._n)
-            for j, col in enumerate(self._Ucols):
+            cols = cols_from_flat(self._Ul, self._n) if self._unrolled else self._Ucols
+            for j, col in enumerate(cols):
                 U[:j, j] = col
             return U
         return self._Um.copy()

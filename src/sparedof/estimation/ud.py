@@ -26,15 +26,24 @@ or subspace-confined run never overflows (``d_max=inf`` reproduces the textbook
 update). The plain form has no directional handle; it skips the division by rho
 in a step that would push a diagonal element of P past ``d_max``.
 
-Two implementations of the same UD update: a plain-Python loop over lists (fastest
-for n ≲ 10, where numpy's per-call overhead dominates) and a loop-free numpy form
-(exclusive cumulative sums; fastest for large n). They perform the same floating
-point operations in the same order.
+Three implementations of the same UD update, performing the same floating-point
+operations in the same order (the tests check they agree bit for bit):
+
+- :func:`unrolled_bierman`: for small n (≤ UNROLL_MAX_N), a kernel generated for
+  that n, straight-line code on local floats (no loops, no indexing): ~2.5 µs at
+  n = 7, against ~4.3 µs for the loop (numpy's per-call overhead, ~0.4 µs a call,
+  makes any array form slower there);
+- :func:`bierman_update_lists`: the same as a plain-Python loop over lists (the
+  readable reference of the kernel, and any n);
+- :func:`bierman_update_array`: a loop-free numpy form (exclusive cumulative
+  sums; fastest for large n).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from functools import cache
 
 import numpy as np
 
@@ -80,6 +89,12 @@ def bierman_update_lists(
 ) -> list[float]:
     """Bierman UD update and forgetting, in place, on Python lists (small n).
 
+    One sweep over the columns: f_j = h_j + Σ_{i<j} U_ij h_i is formed from column j
+    just before the sweep rewrites it (so from the old U, as f = Uᵀ h). The
+    floating-point operations and their order are those of the module doc's
+    algorithm. The reference of :func:`unrolled_bierman`, and the list form for
+    n > UNROLL_MAX_N.
+
     Args:
         Ucols: strictly-upper columns of U: ``Ucols[j][i] = U[i, j]`` for i < j.
         d: the n pivots (modified in place).
@@ -90,19 +105,13 @@ def bierman_update_lists(
     Returns:
         The gain K (n,) as a list, rad⁻¹.
     """
-    n = len(d)
-    # f = Uᵀ h
-    f = h[:]
-    for j in range(1, n):
-        col = Ucols[j]
-        s = f[j]
-        for i in range(j):
-            s += col[i] * h[i]
-        f[j] = s
-    b = [0.0] * n
+    b = [0.0] * len(d)
     alpha = rho
-    for j in range(n):
-        fj = f[j]
+    for j in range(len(d)):
+        col = Ucols[j]
+        fj = h[j]
+        for i, u in enumerate(col):  # f_j = (Uᵀ h)_j from the old column j
+            fj += u * h[i]
         dj = d[j]
         vj = dj * fj
         a_new = alpha + fj * vj
@@ -110,15 +119,90 @@ def bierman_update_lists(
         d[j] = dj if dj < d_max else d_max
         if j:
             pj = -fj / alpha
-            col = Ucols[j]
-            for i in range(j):
-                uij = col[i]
-                col[i] = uij + b[i] * pj
-                b[i] += uij * vj
+            for i, u in enumerate(col):
+                bi = b[i]
+                col[i] = u + bi * pj
+                b[i] = bi + u * vj
         b[j] = vj
         alpha = a_new
     inv = 1.0 / alpha
     return [bi * inv for bi in b]
+
+
+#: Largest n for which :func:`unrolled_bierman` generates a kernel.
+UNROLL_MAX_N = 12
+
+UnrolledKernel = Callable[[list[float], list[float], list[float], float, float], tuple[float, ...]]
+
+
+@cache
+def unrolled_bierman(n: int) -> UnrolledKernel:
+    """The Bierman update of :func:`bierman_update_lists`, unrolled for one n.
+
+    The generated ``kernel(U, d, h, rho, d_max) -> K`` takes U as one flat list of
+    its strictly-upper entries, column by column (U_01, U_02, U_12, U_03, ...: see
+    :func:`flat_from_cols`), and updates U and d in place. Each line of the
+    generated source is one step of the loop version, in its order (print
+    ``unrolled_bierman(n).source`` to read it).
+
+    Args:
+        n: number of joints, 1 ≤ n ≤ UNROLL_MAX_N.
+
+    Returns:
+        The kernel; its gain K (n,) as a tuple, rad⁻¹.
+
+    Raises:
+        ConfigurationError: n outside [1, UNROLL_MAX_N].
+    """
+    if not (isinstance(n, int) and 1 <= n <= UNROLL_MAX_N):
+        raise ConfigurationError(f"n must be an integer in [1, {UNROLL_MAX_N}], got {n!r}")
+
+    def names(prefix: str, k: int) -> str:
+        return ", ".join(f"{prefix}{i}" for i in range(k)) + ","
+
+    us = [f"u{i}_{j}" for j in range(n) for i in range(j)]
+    lines = [f"def kernel(U, d, h, rho, d_max):  # Bierman UD update, n = {n}"]
+    if us:
+        lines.append(f"    {', '.join(us)}, = U")
+    lines += [f"    {names('h', n)} = h", f"    {names('d', n)} = d", "    alpha = rho"]
+    for j in range(n):
+        f = " + ".join([f"h{j}"] + [f"u{i}_{j} * h{i}" for i in range(j)])  # (Uᵀ h)_j, old U
+        lines += [
+            f"    f = {f}",
+            f"    v = d{j} * f",
+            "    a = alpha + f * v",
+            f"    t = d{j} * alpha / a / rho",
+            f"    d{j} = t if t < d_max else d_max",
+        ]
+        if j:
+            lines.append("    p = -f / alpha")
+            lines += [
+                f"    u{i}_{j}, b{i} = u{i}_{j} + b{i} * p, b{i} + u{i}_{j} * v" for i in range(j)
+            ]
+        lines += [f"    b{j} = v", "    alpha = a"]
+    if us:
+        lines.append(f"    U[:] = ({', '.join(us)},)")
+    lines += [
+        f"    d[:] = ({names('d', n)})",
+        "    inv = 1.0 / alpha",
+        f"    return ({', '.join(f'b{i} * inv' for i in range(n))},)",
+    ]
+    source = "\n".join(lines)
+    namespace: dict[str, object] = {}
+    exec(compile(source, f"<unrolled_bierman({n})>", "exec"), namespace)
+    kernel = namespace["kernel"]
+    kernel.source = source  # type: ignore[attr-defined]
+    return kernel  # type: ignore[return-value]
+
+
+def flat_from_cols(Ucols: list[list[float]]) -> list[float]:
+    """The strictly-upper columns of U (``Ucols[j][i] = U[i, j]``) as one flat list."""
+    return [u for col in Ucols for u in col]
+
+
+def cols_from_flat(U: list[float], n: int) -> list[list[float]]:
+    """The inverse of :func:`flat_from_cols`: column j is ``U[j(j−1)/2 : j(j+1)/2]``."""
+    return [U[j * (j - 1) // 2 : j * (j + 1) // 2] for j in range(n)]
 
 
 class BiermanWork:
@@ -155,14 +239,14 @@ def bierman_update_array(
     Returns:
         The gain K (n,), rad⁻¹ (a view of ``w.K``, valid until the next call).
     """
-    np.dot(h, U, out=w.f)  # f = Uᵀ h
+    h.dot(U, out=w.f)  # f = Uᵀ h
     np.multiply(d, w.f, out=w.v)
     np.multiply(w.f, w.v, out=w.alpha)
     np.cumsum(w.alpha, out=w.alpha)
     w.alpha += rho
     w.alpha_prev[0] = rho
     w.alpha_prev[1:] = w.alpha[:-1]
-    np.dot(U, w.v, out=w.K)  # b after the sweep = U v = P h
+    U.dot(w.v, out=w.K)  # b after the sweep = U v = P h
     w.K /= w.alpha[-1]
     d *= w.alpha_prev
     d /= w.alpha
@@ -198,8 +282,8 @@ def plain_update(
     Returns:
         The gain K (n,), rad⁻¹ (a view of ``w.K``).
     """
-    np.dot(P, h, out=w.Ph)
-    s = rho + float(h @ w.Ph)
+    P.dot(h, out=w.Ph)
+    s = rho + float(h.dot(w.Ph))
     np.divide(w.Ph, s, out=w.K)
     np.multiply.outer(w.Ph, w.K, out=w.outer)
     P -= w.outer
