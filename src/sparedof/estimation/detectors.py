@@ -81,7 +81,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 
@@ -261,11 +261,16 @@ class Detector:
         if self._noisy:  # the noise-induced error covariance of a row of Ĵ (P if not kept)
             err = getattr(est, "_error_matrix", None) or est._P_matrix
             self._P = err()
-        # Vt (n, n) whole: the thin SVD has it when m >= n (and is cheaper)
-        _, s, Vt = np.linalg.svd(J, full_matrices=J.shape[0] < n)
-        sig = np.zeros(n)
-        sig[: s.size] = s
         k = self._N.shape[1]
+        sig = Vt = None
+        if not (k or self._noisy):  # the singular values may be all this check needs
+            sig = _padded(np.linalg.svd(J, compute_uv=False), n)
+            if self._needs_vectors(sig):
+                sig = None
+        if sig is None:
+            # Vt (n, n) whole: the thin SVD has it when m >= n (and is cheaper)
+            _, s, Vt = np.linalg.svd(J, full_matrices=J.shape[0] < n)
+            sig = _padded(s, n)
         if k:
             u = self._unknown.shape[1]
             r = n - k - u  # directions the task uses
@@ -274,6 +279,7 @@ class Detector:
             # while the estimate shows it clearly (σ_{r+1}/σ_r < track_gap); under
             # sensor noise the trailing vectors of a noise-floor estimate wander.
             tracking = self.track and top > 0.0 and sig[r] < self.track_gap * top
+            Vt = cast(np.ndarray, Vt)  # always computed when latched (k > 0)
             if tracking and self._noisy:  # and the trailing vectors are not mostly noise
                 tracking = self.confidence * self._unc(Vt[r:].T) < self.release_ratio * top
             if tracking:
@@ -351,9 +357,17 @@ class Detector:
         red = sines < 0.1
         return T @ Wt[red].T, T @ Wt[~red].T
 
-    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> list[np.ndarray]:
-        """Candidate subspaces (n, c), most directions first; ``sig``, ``Vt``: SVD of Ĵ."""
+    def _propose(
+        self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray | None
+    ) -> list[np.ndarray]:
+        """Candidate subspaces (n, c), most directions first; ``sig``, ``Vt``: SVD of Ĵ
+        (``Vt`` None when :meth:`_needs_vectors` said no)."""
         raise NotImplementedError
+
+    def _needs_vectors(self, sig: np.ndarray) -> bool:
+        """Whether a check of an unlatched, noise-free estimate with these singular
+        values needs the singular vectors too (else one SVD without them, ~5 µs less)."""
+        return True
 
     def _still_small(self, J: np.ndarray, N: np.ndarray) -> bool:
         """Whether Ĵ N is small against every direction kept, unknown ones included.
@@ -370,6 +384,15 @@ class Detector:
     #: Whether candidates must be small against all that is kept (the pivot detector,
     #: the paper's, does not look at Ĵ).
     check_small = True
+
+
+def _padded(s: np.ndarray, n: int) -> np.ndarray:
+    """The singular values s of an (m, n) matrix as n values (zeros after min(m, n))."""
+    if s.size == n:
+        return s
+    sig = np.zeros(n)
+    sig[: s.size] = s
+    return sig
 
 
 def _norm2(M: np.ndarray) -> float:
@@ -437,7 +460,13 @@ class GapDetector(Detector):
         )
         self._triggered = trigger_ratio is None
 
-    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> list[np.ndarray]:
+    def _needs_vectors(self, sig: np.ndarray) -> bool:
+        sl = sig.tolist()  # the vectors only matter below a gap
+        return any(sl[r] < self.gap * sl[r - 1] for r in range(1, len(sl)))
+
+    def _propose(
+        self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray | None
+    ) -> list[np.ndarray]:
         if not self._triggered:
             d = est._pivots()
             if float(d.max()) <= self.trigger_ratio * float(d.min()):  # type: ignore[operator]
@@ -452,6 +481,8 @@ class GapDetector(Detector):
         # next to a never-excited prior direction is not a rank boundary.
         out: list[np.ndarray] = []
         gap = self.gap
+        if Vt is None:  # no gap (see _needs_vectors)
+            return out
         for r in range(1, len(sl)):
             if sl[r] < gap * sl[r - 1] and (
                 not self._noisy or self._significant(sl[r], sl[r - 1], Vt[r:].T, Vt[r - 1 : r].T)
@@ -499,7 +530,12 @@ class PivotDetector(Detector):
         super().__init__(**kwargs)
         self.ratio = _positive("ratio", ratio)
 
-    def _propose(self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray) -> list[np.ndarray]:
+    def _needs_vectors(self, sig: np.ndarray) -> bool:
+        return False  # the candidates come from the pivots and U
+
+    def _propose(
+        self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray | None
+    ) -> list[np.ndarray]:
         d = est._pivots()
         order = np.argsort(d)[::-1]  # most wound-up first
         ds = d[order]

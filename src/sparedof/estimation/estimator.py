@@ -309,7 +309,9 @@ class JacobianEstimator:
         self._E = np.zeros((n, n))
         self._Hbuf = np.empty((EXCITATION_BUFFER, n))
         self._Hk = 0
-        self._N = _ro(np.zeros((n, 0)))  # the latched N (a read-only copy), and its source
+        self._N_none = _ro(np.zeros((n, 0)))
+        self._I = np.eye(n)
+        self._N = self._N_none  # the latched N (a read-only copy), and its source
         self._N_src: np.ndarray | None = None
         self._Pr: np.ndarray | None = None  # I − N Nᵀ while latched
         self._events: list[DetectionEvent] = []
@@ -506,11 +508,12 @@ class JacobianEstimator:
         """Take the detector's latched N (a read-only copy, and its projector)."""
         self._N_src = N
         if N is None or N.shape[1] == 0:
-            self._N = _ro(np.zeros((self._n, 0)))
+            self._N = self._N_none
             self._Pr = None
         else:
             self._N = _ro(np.array(N, dtype=float))
-            self._Pr = np.eye(self._n) - self._N.dot(self._N.T)
+            Pr = self._N.dot(self._N.T)
+            self._Pr = np.subtract(self._I, Pr, out=Pr)
         self._Jc = self._svc = None
 
     def release(self) -> None:
