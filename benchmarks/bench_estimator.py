@@ -4,11 +4,16 @@
     python -m benchmarks.bench_estimator --quick    # skip the 10⁶-update run
 
 Rows per n (4, 7, 14, 28, 56): the plain-P update (eq. 5, the baseline of the
-group), the UD update in the form the estimator picks for that n, the other UD
-form, and UD with the gap detector (its SVD every 5 steps, amortised). Then the
-detection times and null-space angles of both detectors on the paper's plant,
-and the 10⁶-update wind-up run. Targets: UD + J update ≤ 15 µs at n = 7 and
-≤ 60 µs at n = 56.
+group), the UD update in the form the estimator picks for that n (the unrolled
+kernel up to 10 joints, the numpy form beyond), the other UD form (numpy, or the
+list loop for n > 12), and UD with the gap detector (its SVD every 5 steps,
+amortised, the noise-error covariance C and the online noise estimate included).
+Then the same for the Panda servo's shape (12-row J, 7 joints, rank 6, ρ = 0.95),
+also with the reads the servo makes after each update (J, redundant_directions,
+detections). Then the detection times and null-space angles of both detectors on
+the paper's plant, and the 10⁶-update wind-up run. Targets: UD + J update ≤ 15 µs
+at n = 7 and ≤ 60 µs at n = 56 (issue 3); the whole estimator step of the Panda
+servo ≈ 15 µs (the 2× target of issue 4).
 """
 
 from __future__ import annotations
@@ -22,7 +27,10 @@ import numpy as np
 from benchmarks.harness import Bench
 from sparedof.estimation import JacobianEstimator
 from sparedof.estimation.estimator import PYTHON_MAX_N
+from sparedof.estimation.ud import UNROLL_MAX_N
 from sparedof.estimation.windup import long_run, rank_deficient_plant
+
+PANDA_GROUP = "n = 7, m = 12 (the Panda servo's shape, rank 6, rho = 0.95)"
 
 J_PAPER = np.array(
     [
@@ -39,20 +47,24 @@ J_PAPER = np.array(
 )
 
 
-def _stepper(est: JacobianEstimator, J: np.ndarray, seed: int = 0):
+def _stepper(est: JacobianEstimator, J: np.ndarray, seed: int = 0, reads: bool = False):
     """One update per call; the estimator restarts from its initial state every 2048
     calls, so that the plain P, which diverges on long runs (see the robustness
-    table), is timed on finite numbers like the others."""
+    table), is timed on finite numbers like the others. ``reads``: also read what
+    the adaptive servo reads after each update (J, redundant_directions, detections)."""
     rng = np.random.default_rng(seed)
-    H = rng.normal(size=(2048, J.shape[1])) * 1e-3
-    X = H @ J.T + 0.01 * rng.normal(size=(2048, J.shape[0]))
+    H = list(rng.normal(size=(2048, J.shape[1])) * 1e-3)
+    X = list(np.array(H) @ J.T + 0.01 * rng.normal(size=(2048, J.shape[0])))
     state = {"i": 0, "est": est.copy()}
 
     def step() -> None:
         i = state["i"] = (state["i"] + 1) & 2047
         if not i:
             state["est"] = est.copy()
-        state["est"].update(H[i], X[i])
+        e = state["est"]
+        e.update(H[i], X[i])
+        if reads:
+            e.J, e.redundant_directions, e.detections  # noqa: B018
 
     return step
 
@@ -93,8 +105,9 @@ def step_rows(bench: Bench) -> None:
         J = rank_deficient_plant(8, n, min(8, n), seed=n)
         J0 = 100.0 * np.eye(8, n)
         group = f"n = {n}, m = 8"
-        auto = "list" if n <= PYTHON_MAX_N else "numpy"
-        other = "numpy" if auto == "list" else "list"
+        lists = "unrolled list" if n <= UNROLL_MAX_N else "list (loop)"
+        auto = lists if n <= PYTHON_MAX_N else "numpy"
+        other = "numpy" if auto == lists else lists
         cases = [
             ("plain P (eq. 5)", dict(covariance="plain"), True),
             (f"UD, {auto} form (default)", dict(python_max_n=PYTHON_MAX_N), False),
@@ -104,6 +117,19 @@ def step_rows(bench: Bench) -> None:
         for label, kw, base in cases:
             est = JacobianEstimator(J0, rho=0.8, **kw)
             bench.time(label, _stepper(est, J), group=group, baseline=base, repeat=15)
+    # the Panda servo's shape (bench_stack): 3 points in 2 cameras, 7 joints, rank 6,
+    # rho = 0.95, a model prior (the true J, 5 % off)
+    J = rank_deficient_plant(12, 7, 6, seed=12)
+    J0 = J * (1.0 + 0.05 * np.random.default_rng(12).normal(size=J.shape))
+    group = PANDA_GROUP
+    for label, kw, base, reads in [
+        ("plain P (eq. 5)", dict(covariance="plain"), True, False),
+        ("UD, unrolled list form (default)", {}, False, False),
+        ("UD + gap detector", dict(detector="gap"), False, False),
+        ("UD + gap detector + the servo's reads", dict(detector="gap"), False, True),
+    ]:
+        est = JacobianEstimator(J0, rho=0.95, **kw)
+        bench.time(label, _stepper(est, J, reads=reads), group=group, baseline=base, repeat=15)
 
 
 def _closed_loop(est: JacobianEstimator, dt: float, duration: float) -> float:

@@ -337,6 +337,7 @@ class JacobianEstimator:
         self._vbuf = np.zeros((2, m + nc))
         self._ei = 0
         self._nt = np.empty(m)
+        self._cv = (np.array([-1.0, 0.0]), np.array([0.0, -1.0]))  # by the row of e
         self._have_prev = False
         # only a detector reads the online estimate (and only when not given)
         self._est_noise = det is not None and noise_px is None
@@ -347,7 +348,7 @@ class JacobianEstimator:
         self._make_views()
 
     # views of the buffers above (rebuilt after a copy: deepcopy does not keep views)
-    _VIEWS = ("_J", "_C", "_Krow", "_v", "_ve", "_vg", "_vcol", "_Hrows", "_kernel")
+    _VIEWS = ("_J", "_C", "_Krow", "_v", "_ve", "_vg", "_vcol", "_e2", "_Hrows", "_kernel")
 
     def _make_views(self) -> None:
         m = self._m
@@ -358,6 +359,7 @@ class JacobianEstimator:
         self._ve = [v[:m] for v in self._v]
         self._vg = [v[m:] for v in self._v]
         self._vcol = [v.reshape(-1, 1) for v in self._v]
+        self._e2 = self._vbuf[:, :m]  # (2, m): both innovations
         self._Hrows = list(self._Hbuf)
         # generated code does not pickle: looked up again (cached) after a copy
         self._kernel = unrolled_bierman(self._n) if self._py and self._unrolled else None
@@ -464,10 +466,11 @@ class JacobianEstimator:
         np.add(W, self._dW, out=W)
         if self._est_noise:
             if sample:
-                # second difference against one estimate: d = e_prev (1 − c) − e
-                t = self._nt
-                np.multiply(self._ve[1 - ei], c1, out=t)
-                np.subtract(t, e, out=t)
+                # second difference against one estimate: d = e_prev (1 − c) − e, as
+                # one product (−1, 1 − c)·[e; e_prev] of the two innovation buffers
+                t, cv = self._nt, self._cv[ei]
+                cv[1 - ei] = c1
+                cv.dot(self._e2, out=t)
                 buf = self._nbuf
                 i = self._nnext
                 buf[i] = float(t.dot(t)) / (6.0 * self._m)
