@@ -67,6 +67,17 @@ direction: ~5·10⁻³ rad² within the estimator's memory on the arm at 0.1 px,
 the closed loop gives a median of 4·10⁻⁴ before anything is spared; the detector
 then detects nothing rather than something false. With a slow joint excitation it
 finds the paper plant's null direction within 3° at 0.1 and 0.5 px and on a 1 px grid.
+
+Per-step cost (benchmarks/RESULTS.md, estimator section). Up to ``python_max_n``
+(10) joints the UD update is the kernel :func:`~sparedof.estimation.ud.unrolled_bierman`
+generates for n, on plain floats; beyond, the loop-free numpy form. Ĵ and the
+stored C share one array W = [Ĵ; Cᵀ], so one product W Δθ gives Ĵ Δθ and C Δθ and
+one rank-1 product updates both. The gain, the two innovations, C's work vector and
+the excitation's rows live in preallocated buffers (no array is allocated per step,
+but the J snapshot a reader asks for); the excitation is summed when read. The
+detector runs on its refresh steps only, with one SVD (without the vectors when it
+does not need them). :attr:`J` (truncated through a projector cached with N) and
+:attr:`singular_values` are built when read after a change.
 """
 
 from __future__ import annotations
