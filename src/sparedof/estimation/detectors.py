@@ -213,6 +213,7 @@ class Detector:
         self._pending_k = -1
         self._P: np.ndarray | None = None  # P at the current check (noisy estimators)
         self._noisy = False
+        self._vectors_needed = False  # at the last check
         self._est: Any = None
 
     @property
@@ -263,7 +264,10 @@ class Detector:
             self._P = err()
         k = self._N.shape[1]
         sig = Vt = None
-        if not (k or self._noisy):  # the singular values may be all this check needs
+        # the singular values may be all this check needs (unless the last check
+        # needed the vectors: a gap seen once tends to stay, and then the values
+        # alone would be one SVD too many)
+        if not (k or self._noisy or self._vectors_needed):
             sig = _padded(np.linalg.svd(J, compute_uv=False), n)
             if self._needs_vectors(sig):
                 sig = None
@@ -271,6 +275,7 @@ class Detector:
             # Vt (n, n) whole: the thin SVD has it when m >= n (and is cheaper)
             _, s, Vt = np.linalg.svd(J, full_matrices=J.shape[0] < n)
             sig = _padded(s, n)
+        self._vectors_needed = bool(k or self._noisy or self._needs_vectors(sig))
         if k:
             u = self._unknown.shape[1]
             r = n - k - u  # directions the task uses
