@@ -18,9 +18,12 @@ servo ≈ 15 µs (the 2× target of issue 4).
 
 from __future__ import annotations
 
+import gc
 import os
+import statistics
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -97,6 +100,37 @@ def robustness_notes(steps: int = 40_000) -> str:
     return "\n".join(lines)
 
 
+def _group(bench: Bench, group: str, fns: dict[str, Callable[[], None]], rounds: int = 21) -> None:
+    """Time the cases of one group in interleaved rounds (all cases, then again), so
+    that a burst of load on the shared machine hits them all; the first is the
+    baseline, and the note gives the median of the per-round ratios to it."""
+    numbers = {}
+    for label, fn in fns.items():
+        for _ in range(3000):  # warm up past the estimator's transient
+            fn()
+        t0 = time.perf_counter()
+        for _ in range(100):
+            fn()
+        numbers[label] = max(1, int(0.01 / max((time.perf_counter() - t0) / 100, 1e-7)))
+    times: dict[str, list[float]] = {label: [] for label in fns}
+    gc.disable()
+    try:
+        for _ in range(rounds):
+            for label, fn in fns.items():
+                t0 = time.perf_counter()
+                for _ in range(numbers[label]):
+                    fn()
+                times[label].append((time.perf_counter() - t0) / numbers[label])
+    finally:
+        gc.enable()
+    base = next(iter(times.values()))
+    for i, (label, t) in enumerate(times.items()):
+        q = statistics.quantiles(t, n=4)
+        paired = statistics.median(a / b for a, b in zip(t, base, strict=True))
+        note = "" if i == 0 else f"paired: {paired:.2f}× the baseline"
+        bench.add(label, statistics.median(t), q[0], q[2], group=group, baseline=i == 0, note=note)
+
+
 def step_rows(bench: Bench) -> None:
     warm = _stepper(JacobianEstimator(np.ones((8, 4))), np.ones((8, 4)))
     for _ in range(20_000):  # warm the interpreter and the CPU before the first row
@@ -104,32 +138,32 @@ def step_rows(bench: Bench) -> None:
     for n in (4, 7, 14, 28, 56):
         J = rank_deficient_plant(8, n, min(8, n), seed=n)
         J0 = 100.0 * np.eye(8, n)
-        group = f"n = {n}, m = 8"
         lists = "unrolled list" if n <= UNROLL_MAX_N else "list (loop)"
         auto = lists if n <= PYTHON_MAX_N else "numpy"
         other = "numpy" if auto == lists else lists
         cases = [
-            ("plain P (eq. 5)", dict(covariance="plain"), True),
-            (f"UD, {auto} form (default)", dict(python_max_n=PYTHON_MAX_N), False),
-            (f"UD, {other} form", dict(python_max_n=0 if other == "numpy" else 1000), False),
-            ("UD + gap detector", dict(detector="gap"), False),
+            ("plain P (eq. 5)", dict(covariance="plain")),
+            (f"UD, {auto} form (default)", dict(python_max_n=PYTHON_MAX_N)),
+            (f"UD, {other} form", dict(python_max_n=0 if other == "numpy" else 1000)),
+            ("UD + gap detector", dict(detector="gap")),
         ]
-        for label, kw, base in cases:
-            est = JacobianEstimator(J0, rho=0.8, **kw)
-            bench.time(label, _stepper(est, J), group=group, baseline=base, repeat=15)
+        fns = {label: _stepper(JacobianEstimator(J0, rho=0.8, **kw), J) for label, kw in cases}
+        _group(bench, f"n = {n}, m = 8", fns)
     # the Panda servo's shape (bench_stack): 3 points in 2 cameras, 7 joints, rank 6,
     # rho = 0.95, a model prior (the true J, 5 % off)
     J = rank_deficient_plant(12, 7, 6, seed=12)
     J0 = J * (1.0 + 0.05 * np.random.default_rng(12).normal(size=J.shape))
-    group = PANDA_GROUP
-    for label, kw, base, reads in [
-        ("plain P (eq. 5)", dict(covariance="plain"), True, False),
-        ("UD, unrolled list form (default)", {}, False, False),
-        ("UD + gap detector", dict(detector="gap"), False, False),
-        ("UD + gap detector + the servo's reads", dict(detector="gap"), False, True),
-    ]:
-        est = JacobianEstimator(J0, rho=0.95, **kw)
-        bench.time(label, _stepper(est, J, reads=reads), group=group, baseline=base, repeat=15)
+    cases2 = [
+        ("plain P (eq. 5)", dict(covariance="plain"), False),
+        ("UD, unrolled list form (default)", {}, False),
+        ("UD + gap detector", dict(detector="gap"), False),
+        ("UD + gap detector + the servo's reads", dict(detector="gap"), True),
+    ]
+    fns = {
+        label: _stepper(JacobianEstimator(J0, rho=0.95, **kw), J, reads=reads)
+        for label, kw, reads in cases2
+    }
+    _group(bench, PANDA_GROUP, fns)
 
 
 def _closed_loop(est: JacobianEstimator, dt: float, duration: float) -> float:
@@ -196,12 +230,36 @@ def windup_row(bench: Bench) -> str:
     return note
 
 
+#: Measured once, the step work (commits 964a3ab onward) against the code before it
+#: (no longer in the tree): 21 interleaved rounds in one process, the estimation
+#: package of commit 67c75a9 renamed beside the current one, load 0.5-0.75.
+BEFORE_AFTER = (
+    "**Before/after the step work** (per-call means, the estimator restarted every 2048 "
+    "updates; 21 interleaved rounds in one process, the estimation package of commit "
+    "67c75a9 renamed beside the current one; load 0.5–0.75): n = 4, UD 9.3 → 5.4 µs "
+    "(0.57×), UD + gap 26.6 → 14.0 µs (0.54×); n = 7, UD 12.6 → 6.9 µs (0.57×), UD + gap "
+    "34.5 → 17.9 µs (0.52×); n = 56, UD 35.7 → 33.4 µs (0.93×), UD + gap 163 → 81 µs "
+    "(0.50×); the Panda servo's shape with its reads 41.0 → 21.5 µs (0.54×); the recorded "
+    "closed-loop Panda run of bench_stack (its detections and releases) 47.1 → 23.8 µs "
+    "(0.52×). Where it went: the unrolled UD kernel (2.5 µs at n = 7 against 4.3 µs for "
+    "the loop), Ĵ and C in one array (one W Δθ, one rank-1 product), no per-step arrays "
+    "and no ufunc.outer, the detector called on its refresh steps only (a singular-values-"
+    "only SVD when it needs no vectors, no QR for the kept values, no SVD for a one-"
+    "column norm), the truncated J through a cached projector. A refresh step of the "
+    "Panda run still costs one SVD of the 12×7 estimate, ~14 µs of numpy's svd."
+)
+
+
 def main(argv: list[str]) -> None:
     load = os.getloadavg()[0]
     notes = (
         f"Load average when started: {load:.1f} on {os.cpu_count()} cores (other jobs "
-        "running inflate the medians; the ratios are measured in the same process). "
-        "Each timed row restarts its estimator every 2048 updates.\n\n"
+        "running inflate the medians; the ratios are measured in the same process, and "
+        "the cases of a group in 21 interleaved rounds: the notes give the median of the "
+        "per-round ratios, which a burst of load cancels). Each timed row restarts its "
+        "estimator every 2048 updates.\n\n"
+        + BEFORE_AFTER
+        + "\n\n"
         + detection_notes()
         + "\n\n"
         + robustness_notes()
