@@ -18,7 +18,6 @@ servo ≈ 15 µs (the 2× target of issue 4).
 
 from __future__ import annotations
 
-import gc
 import os
 import statistics
 import sys
@@ -27,7 +26,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from benchmarks.harness import Bench
+from benchmarks.harness import Bench, interleaved, paired_ratio
 from sparedof.estimation import JacobianEstimator
 from sparedof.estimation.estimator import PYTHON_MAX_N
 from sparedof.estimation.ud import UNROLL_MAX_N
@@ -104,29 +103,11 @@ def _group(bench: Bench, group: str, fns: dict[str, Callable[[], None]], rounds:
     """Time the cases of one group in interleaved rounds (all cases, then again), so
     that a burst of load on the shared machine hits them all; the first is the
     baseline, and the note gives the median of the per-round ratios to it."""
-    numbers = {}
-    for label, fn in fns.items():
-        for _ in range(3000):  # warm up past the estimator's transient
-            fn()
-        t0 = time.perf_counter()
-        for _ in range(100):
-            fn()
-        numbers[label] = max(1, int(0.01 / max((time.perf_counter() - t0) / 100, 1e-7)))
-    times: dict[str, list[float]] = {label: [] for label in fns}
-    gc.disable()
-    try:
-        for _ in range(rounds):
-            for label, fn in fns.items():
-                t0 = time.perf_counter()
-                for _ in range(numbers[label]):
-                    fn()
-                times[label].append((time.perf_counter() - t0) / numbers[label])
-    finally:
-        gc.enable()
+    times = interleaved(fns, rounds=rounds, warmup=3000)  # warm up past the transient
     base = next(iter(times.values()))
     for i, (label, t) in enumerate(times.items()):
         q = statistics.quantiles(t, n=4)
-        paired = statistics.median(a / b for a, b in zip(t, base, strict=True))
+        paired = paired_ratio(t, base)
         note = "" if i == 0 else f"paired: {paired:.2f}× the baseline"
         bench.add(label, statistics.median(t), q[0], q[2], group=group, baseline=i == 0, note=note)
 

@@ -69,6 +69,48 @@ def measure(
     return statistics.median(samples), q[0], q[2]
 
 
+def interleaved(
+    fns: dict[str, Callable[[], object]],
+    rounds: int = 21,
+    warmup: int = 20,
+    batch_s: float = 0.01,
+) -> dict[str, list[float]]:
+    """Time several cases in interleaved rounds (every case, then again), s per call.
+
+    A burst of load on a shared machine then hits every case alike, so per-round
+    ratios between cases stay meaningful where absolute medians do not. Each case is
+    warmed up ``warmup`` calls, then called in batches of about ``batch_s`` seconds.
+    """
+    numbers = {}
+    for label, fn in fns.items():
+        for _ in range(warmup):
+            fn()
+        t0 = time.perf_counter()
+        for _ in range(10):
+            fn()
+        once = max((time.perf_counter() - t0) / 10, 1e-7)
+        numbers[label] = max(1, int(batch_s / once))
+    times: dict[str, list[float]] = {label: [] for label in fns}
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(rounds):
+            for label, fn in fns.items():
+                t0 = time.perf_counter()
+                for _ in range(numbers[label]):
+                    fn()
+                times[label].append((time.perf_counter() - t0) / numbers[label])
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    return times
+
+
+def paired_ratio(times: list[float], baseline: list[float]) -> float:
+    """Median of the per-round ratios of two interleaved cases."""
+    return statistics.median(a / b for a, b in zip(times, baseline, strict=True))
+
+
 def _fmt(seconds: float) -> str:
     if seconds < 1e-3:
         return f"{seconds * 1e6:.1f} µs"
