@@ -9,26 +9,7 @@ import sparedof as sd
 from sparedof.errors import ConfigurationError, ShapeError, SolverNotFound
 from sparedof.resolve import Level, Stack
 from sparedof.tasks import JointLimits, LinearTask, Posture, State
-
-
-def frame_task(robot, frame, target, gain=1.0, name="hand"):
-    """A position task from the robot's real Jacobian (Pinocchio), as a LinearTask."""
-    return LinearTask(
-        lambda s: robot.point_jacobian(s.q, frame),
-        lambda s: target - robot.frame_position(s.q, frame),
-        gain=gain,
-        name=name,
-    )
-
-
-def random_stack(robot, rng, q):
-    n = robot.nv
-    p = robot.frame_position(q, "panda_hand")
-    t1 = frame_task(robot, "panda_hand", p + rng.normal(scale=0.05, size=3), gain=2.0)
-    m2 = int(rng.integers(1, 4))
-    t2 = LinearTask(rng.normal(size=(m2, n)), rng.normal(size=m2), name="rand", gain=0.7)
-    t3 = Posture(robot, rng.uniform(robot.q_min, robot.q_max), gain=0.5)
-    return [t1, t2, t3]
+from stacks import frame_task, random_stack
 
 
 def test_strict_priority_on_panda(panda, rng):

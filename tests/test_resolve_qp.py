@@ -11,27 +11,9 @@ import qpsolvers
 from sparedof.errors import SolverError, SolverNotFound
 from sparedof.resolve import Stack
 from sparedof.tasks import JointLimits, LinearTask, Posture, State
+from stacks import frame_task, random_stack
 
 SOLVERS = ["osqp", "daqp", "proxqp"]
-
-
-def frame_task(robot, frame, target, gain=1.0, name="hand"):
-    return LinearTask(
-        lambda s: robot.point_jacobian(s.q, frame),
-        lambda s: target - robot.frame_position(s.q, frame),
-        gain=gain,
-        name=name,
-    )
-
-
-def random_stack(robot, rng, q):
-    n = robot.nv
-    p = robot.frame_position(q, "panda_hand")
-    t1 = frame_task(robot, "panda_hand", p + rng.normal(scale=0.2, size=3), gain=5.0)
-    m2 = int(rng.integers(1, 4))
-    t2 = LinearTask(rng.normal(size=(m2, n)), rng.normal(size=m2), name="rand", gain=0.7)
-    t3 = Posture(robot, rng.uniform(robot.q_min, robot.q_max), gain=0.5)
-    return [t1, t2, t3]
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -42,7 +24,7 @@ def test_strict_priority_on_panda(panda, rng, solver, shortcut):
     for _ in range(8):
         q = rng.uniform(panda.q_min, panda.q_max)
         state = State(0.0, q)
-        tasks = random_stack(panda, rng, q)
+        tasks = random_stack(panda, rng, q, reach=0.2, gain=5.0)
         kw = dict(limits=limits, solver="qp", qp_solver=solver, qp_shortcut=shortcut)
         stack = Stack(tasks, **kw)
         v = stack.solve(state, 0.01)
@@ -143,7 +125,7 @@ def test_fulfilled_task_and_monotone_error(panda, solver):
 def test_build_qp_is_the_problem_that_is_solved(panda, rng, solver):
     limits = JointLimits(panda)
     q = rng.uniform(panda.q_min, panda.q_max)
-    tasks = random_stack(panda, rng, q)
+    tasks = random_stack(panda, rng, q, reach=0.2, gain=5.0)
     state = State(0.0, q)
     stack = Stack(tasks, limits=limits, solver="qp", qp_solver=solver, qp_shortcut=False)
     v = stack.solve(state, 0.01)
