@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from sparedof.errors import ShapeError
+
 _PY_MAX = 16  # up to this many singular values, the factors are computed on plain floats
 
 
@@ -22,25 +24,26 @@ def damped_solve(
     if Vt.shape[1] == 1:  # one column: plain floats
         s0 = float(s[0])
         return np.array([float(U[:, 0].dot(b)) * s0 / (s0 * s0 + damping * damping)])
-    # f = σ/(σ² + λ²), on plain floats for a few values (cheaper than three numpy
-    # calls, and the same IEEE operations); ndarray.dot rather than @ (the same BLAS
-    # call, less dispatch)
+    # f = σ/(σ² + λ²) on plain floats for a few values, multiplied into Uᵀb there (the
+    # same IEEE operations as two numpy calls, without them); ndarray.dot rather than @
+    # (the same BLAS call, less dispatch)
     lam2 = damping * damping
+    full = rank == U.shape[1]
+    coef = b.dot(U if full else U[:, :rank])
     if rank <= _PY_MAX:
-        f = np.array([x / (x * x + lam2) for x in s[:rank].tolist()])
+        coef = np.array(
+            [
+                c * (x / (x * x + lam2))
+                for c, x in zip(coef.tolist(), s[:rank].tolist(), strict=True)
+            ]
+        )
     else:
         sr = s[:rank]
         f = sr * sr
         f += lam2
         np.divide(sr, f, out=f)
-    if rank == U.shape[1]:  # full rank: no slicing
-        coef = b.dot(U)
         coef *= f
-        out: np.ndarray = coef.dot(Vt if rank == Vt.shape[0] else Vt[:rank])
-        return out
-    coef = b.dot(U[:, :rank])
-    coef *= f
-    out = coef.dot(Vt[:rank])
+    out: np.ndarray = coef.dot(Vt if full and rank == Vt.shape[0] else Vt[:rank])
     return out
 
 
@@ -54,7 +57,12 @@ def saturate(v: np.ndarray, v_max: np.ndarray | list[float]) -> tuple[np.ndarray
     """
     scale = 1.0
     limits = v_max if isinstance(v_max, list) else v_max.tolist()
-    for vi, mi in zip(v.tolist(), limits, strict=True):
+    values = v.tolist()
+    if len(values) != len(limits):
+        raise ShapeError("saturate: v_max", f"({len(values)},)", (len(limits),))
+    if max(map(abs, values)) <= min(limits):  # the usual case: no joint near its limit
+        return v, scale
+    for vi, mi in zip(values, limits, strict=True):
         a = abs(vi)
         if a * scale > mi:
             scale = mi / a

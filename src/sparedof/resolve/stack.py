@@ -103,9 +103,15 @@ class Level:
         n = state.q.shape[0]
         if len(self.tasks) == 1:
             t = self.tasks[0]
-            J = _f64(t.jacobian(state))
-            e = _f64(t.error(state))
-            _check_task(t, J, e, n)
+            J = t.jacobian(state)
+            if type(J) is not np.ndarray or J.dtype != np.float64:  # no numpy call when it is
+                J = np.asarray(J, dtype=float)
+            e = t.error(state)
+            if type(e) is not np.ndarray or e.dtype != np.float64:
+                e = np.asarray(e, dtype=float)
+            sh = J.shape
+            if len(sh) != 2 or sh[1] != n or e.shape != (sh[0],):
+                _check_task(t, J, e, n)
             s = self._sqrt_w[0]
             r = e * (s * t.gain)  # a new array: e may be the task's own buffer
             if s != 1.0:
@@ -148,13 +154,6 @@ class Level:
 
     def __repr__(self) -> str:
         return f"Level({[t.name for t in self.tasks]}, weights={list(self.weights)})"
-
-
-def _f64(a: Any) -> np.ndarray:
-    """``a`` as a float64 array (itself when it is one: no call into numpy)."""
-    if type(a) is np.ndarray and a.dtype == np.float64:
-        return a
-    return np.asarray(a, dtype=float)
 
 
 def _check_task(t: Task, J: np.ndarray, e: np.ndarray, n: int) -> None:
@@ -414,10 +413,11 @@ class Stack:
         v = np.zeros(n)
         Z: np.ndarray | None = None  # None stands for the identity
         report = []
+        E = empty_basis(n)
         for level in self._pinv_levels:
             r_free = n if Z is None else Z.shape[1]
-            if r_free == 0:
-                report.append(self._empty_report(level, n, v))
+            if r_free == 0:  # no room left: the level's report, inline (no call)
+                report.append(LevelReport(level.name, 0, _NO_SV, E, v, False, "none"))
                 continue
             if level is self._avoid and not self._avoidance_active(q):
                 # every joint in its safe zone: the task is empty and leaves Z as it is

@@ -126,7 +126,8 @@ class AdaptiveVisualServo(Task):
             est = self.estimator
             self.accepted = bool(est.update(q - self._q_prev, x - self._x_prev))
             events = est.detections
-            for ev in events[self._n_events :]:
+            # a new event is rare: no slice (a new list) on the steps without one
+            for ev in events[self._n_events :] if len(events) != self._n_events else ():
                 self.detections.append(
                     Detection(
                         task=self.name,
