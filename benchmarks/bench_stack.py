@@ -287,7 +287,27 @@ def main() -> None:
         "step 0.86×, model pinv 0.48×; parts: sensor 49 µs, target 20 µs, estimator "
         "update 41 µs, servo bookkeeping 7 µs, stack resolution 44 µs. The estimator's "
         "update (its UD step, the gap detector's SVD every 5th step and, since a5397bb, "
-        "the noise-error covariance C) is the largest part of the controller step."
+        "the noise-error covariance C) was then the largest part of the controller step; "
+        "now the stack resolution is (see the parts below)."
+        "\n\nRound 3 (pinv step, commit d7c9842): damped factors folded into Uᵀb on plain "
+        "floats, saturation and no-room reports without calls: the resolution alone on a "
+        "fixed state 20–22 µs before and after (timeit minima, A/B in separate processes), "
+        "i.e. within the noise; the controller step 64.0 µs (0.57×) before, see the table "
+        "after. The largest single part of the resolution is one LAPACK call: the servo "
+        "level's thin SVD (12×7, gesdd; row 'of which' below: ~12 µs in the loop, ~10 µs "
+        "alone, ~8.5 µs of it in LAPACK itself: a direct ctypes call to the same routine "
+        "would save ~1 µs). The rest is ~25 small numpy calls and Python (assembly, "
+        "damped step, posture column step, reports, checks) at ~0.3–0.5 µs each. "
+        "The cheaper eigen-decomposition of the 7×7 "
+        "ĴᵀĴ (0.7 + 5.1 µs instead of ~10 µs) was measured against the SVD over the "
+        "6000-step Panda run: the same ranks at every step, but the servo level's step "
+        "differs by up to "
+        "3e-11 (relative) and the kept σ by up to 8e-5 (relative), because before a "
+        "detection Ĵ keeps a σ only 1.1× above the 1e-6·σ_max tolerance, where "
+        "σ² has lost half its digits; a guard that falls back to the SVD unless the "
+        "result is exact to ~1e-12 never lets it through, so the SVD stays. The rest "
+        "of the step is the estimator update and the target (not resolve/ or tasks/). "
+        "The 0.5× target is not reached without changing results."
     )
     bench = Bench(
         "stack", "One control step of a priority stack (pinv, qp) and pink's solve_ik", notes
@@ -372,6 +392,19 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
         return bool(out)
 
     est.update = timed_update
+    # the servo level's SVD, timed inside the resolution (the stack module's own name)
+    import sparedof.resolve.stack as stack_mod
+
+    svd_thin = stack_mod.svd_thin
+    svd_spent = [0.0]
+
+    def timed_svd(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        t0 = time.perf_counter()
+        out = svd_thin(A)
+        svd_spent[0] += time.perf_counter() - t0
+        return out
+
+    stack_mod.svd_thin = timed_svd
     q = setup["q0"].copy()
     parts: dict[str, list[float]] = {
         "sensor (features.value, Pinocchio)": [],
@@ -379,6 +412,7 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
         "estimator update (JacobianEstimator.update, detector included)": [],
         "servo bookkeeping (Δθ, Δx, detections, error)": [],
         "stack resolution (pinv, 3 levels)": [],
+        "of which: SVD of the servo level (12×7, LAPACK gesdd)": [],
         "controller step (target + estimator + bookkeeping + resolution)": [],
     }
     keys = list(parts)
@@ -391,7 +425,7 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
             t1 = time.perf_counter()
             target(state.t)
             t2 = time.perf_counter()
-            spent[0] = 0.0
+            spent[0] = svd_spent[0] = 0.0
             stack.observe(state)  # the servo reads box["x"], then updates its estimator
             t3 = time.perf_counter()
             v = stack._solve_pinv(state)
@@ -399,17 +433,22 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
             sens, targ, upd, res = t1 - t0, t2 - t1, spent[0], t4 - t3
             book = (t3 - t2) - targ - upd
             for key, dt_ in zip(
-                keys, (sens, targ, upd, book, res, targ + upd + book + res), strict=True
+                keys,
+                (sens, targ, upd, book, res, svd_spent[0], targ + upd + book + res),
+                strict=True,
             ):
                 parts[key].append(dt_)
             q = q + DT * v
     finally:
         gc.enable()
         del est.update
+        stack_mod.svd_thin = svd_thin
     g = "Panda adaptive pinv step, parts"
     for key, times in parts.items():
         med, q1, q3 = _quartiles(times[100:])
         note = "observe − target − update" if key.startswith("servo") else ""
+        if key.startswith("of which"):
+            note = "inside the resolution (timer overhead ~0.1 µs)"
         if key.startswith("controller"):
             note = "per-step sum of the parts, sensor excluded"
         bench.add(key, med, q1, q3, group=g, note=note)
