@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Bench
+from benchmarks.harness import Bench, interleaved
 from sparedof.resolve import Stack
 from sparedof.tasks import AdaptiveVisualServo, FrameTask, JointLimits, Posture, State
 
@@ -80,28 +80,9 @@ def _quartiles(samples: list[float]) -> tuple[float, float, float]:
     return statistics.median(samples), q[0], q[2]
 
 
-def _interleaved(
-    fns: dict[str, Callable[[], object]], rounds: int = 31, budget_s: float = 0.01
-) -> dict[str, list[float]]:
+def _interleaved(fns: dict[str, Callable[[], object]], rounds: int = 31) -> dict[str, list[float]]:
     """Time per call of each function, measured in alternating rounds (same load for all)."""
-    numbers = {}
-    for label, fn in fns.items():
-        for _ in range(20):  # warm up: imports, first setups, estimator transients
-            fn()
-        t0 = time.perf_counter()
-        fn()
-        numbers[label] = max(1, int(budget_s / max(time.perf_counter() - t0, 1e-7)))
-    out: dict[str, list[float]] = {label: [] for label in fns}
-    gc.disable()
-    try:
-        for _ in range(rounds):
-            for label, fn in fns.items():
-                t0 = time.perf_counter()
-                for _ in range(numbers[label]):
-                    fn()
-                out[label].append((time.perf_counter() - t0) / numbers[label])
-    finally:
-        gc.enable()
+    out = interleaved(fns, rounds=rounds, warmup=20)  # warm-up: imports, first setups
     for label, times in out.items():
         print(f"[stack] {label}: {statistics.median(times) * 1e6:.1f} µs", flush=True)
     return out
