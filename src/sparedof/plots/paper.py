@@ -88,7 +88,7 @@ def fig2(logs: Mapping[str, Log], path: Path, feature: int = 0) -> Path:
             log.t,
             err,
             color=_color(name, i),
-            label=f"{_label(name, log)}; RMS after 1 s {rms:.2f} px",
+            label=f"{_label(name, log)}; RMS of x₁ − x₁d after 1 s {rms:.2f} px",
             **style,
         )
     ax.axhline(0.0, color="0.6", linewidth=0.6)
