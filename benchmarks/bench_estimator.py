@@ -29,24 +29,13 @@ import numpy as np
 from benchmarks.harness import Bench, interleaved, paired_ratio
 from sparedof.estimation import JacobianEstimator
 from sparedof.estimation.estimator import PYTHON_MAX_N
+from sparedof.estimation.paper import PAPER_JACOBIAN, PAPER_PRIOR
 from sparedof.estimation.ud import UNROLL_MAX_N
 from sparedof.estimation.windup import long_run, rank_deficient_plant
 
-PANDA_GROUP = "n = 7, m = 12 (the Panda servo's shape, rank 6, rho = 0.95)"
+J_PAPER = PAPER_JACOBIAN
 
-J_PAPER = np.array(
-    [
-        [2300, 0, 0, 0],
-        [100, 0, 1300, 1300],
-        [2400, 300, 200, 0],
-        [0, 0, 1300, 1300],
-        [2400, -300, -200, 0],
-        [100, 0, 1300, 1300],
-        [2300, 0, 0, 0],
-        [0, 0, 1300, 1300],
-    ],
-    dtype=float,
-)
+PANDA_GROUP = "n = 7, m = 12 (the Panda servo's shape, rank 6, rho = 0.95)"
 
 
 def _stepper(est: JacobianEstimator, J: np.ndarray, seed: int = 0, reads: bool = False):
@@ -182,7 +171,7 @@ def detection_notes() -> str:
     ]
     for dt in (0.01, 0.033):
         for det in ("gap", "pivot"):
-            est = JacobianEstimator(100.0 * np.vstack([np.eye(4)] * 2), rho=0.8, detector=det)
+            est = JacobianEstimator(PAPER_PRIOR, rho=0.8, detector=det)
             _closed_loop(est, dt, 8.0)
             if not est.detections:
                 lines.append(f"| {dt * 1e3:.0f} ms | {det} | none | | | |")

@@ -13,22 +13,11 @@ import numpy as np
 import pytest
 
 from sparedof.estimation import DetectionEvent, GapDetector, JacobianEstimator, PivotDetector
+from sparedof.estimation.paper import PAPER_JACOBIAN, PAPER_PRIOR
 
 # The paper's true Jacobian (§3.1, the matrix mislabelled Ĵ(0)): 8×4, rank 3.
-J_PAPER = np.array(
-    [
-        [2300, 0, 0, 0],
-        [100, 0, 1300, 1300],
-        [2400, 300, 200, 0],
-        [0, 0, 1300, 1300],
-        [2400, -300, -200, 0],
-        [100, 0, 1300, 1300],
-        [2300, 0, 0, 0],
-        [0, 0, 1300, 1300],
-    ],
-    dtype=float,
-)
-J0_PAPER = 100.0 * np.vstack([np.eye(4), np.eye(4)])
+J_PAPER = PAPER_JACOBIAN
+J0_PAPER = PAPER_PRIOR
 
 
 def null_space(J: np.ndarray, tol: float = 1e-9) -> np.ndarray:

@@ -126,9 +126,9 @@ def test_progress_bar_only_when_asked(capsys: pytest.CaptureFixture[str]) -> Non
 
 def test_true_null_space_of_the_papers_jacobian() -> None:
     # the true J printed in the paper's §3.1: rank 3, null vector ∝ (0, 2/3, -1, 1)
-    rows = [[2300, 0, 0, 0], [100, 0, 1300, 1300], [2400, 300, 200, 0], [0, 0, 1300, 1300]]
-    rows += [[2400, -300, -200, 0], [100, 0, 1300, 1300], [2300, 0, 0, 0], [0, 0, 1300, 1300]]
-    N = true_null_space(np.array(rows, dtype=float))
+    from sparedof.estimation.paper import PAPER_JACOBIAN
+
+    N = true_null_space(PAPER_JACOBIAN)
     assert N.shape == (4, 1)
     ref = np.array([0.0, 2 / 3, -1.0, 1.0])
     assert abs(float(N[:, 0] @ ref)) / np.linalg.norm(ref) == pytest.approx(1.0, abs=1e-12)
