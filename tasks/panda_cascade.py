@@ -82,6 +82,7 @@ PARAMETERS: dict[str, Any] = {
     "period": 5.0,  # s per turn
     "noise_px": 0.0,  # px, camera noise (std)
     "seed": 0,
+    "feedforward": False,  # feed the targets' image velocity forward (off: the settings here were tuned without)
 }
 
 CHOICES = {"solver": ("pinv", "qp", "both")}
@@ -299,6 +300,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
                 gain=gain,
                 damping=params["damping"],
                 name=name,
+                feedforward=params["feedforward"],
             )
         )
     posture = Posture(robot, np.array(POSTURE_GOAL), gain=params["posture_gain"], name=POSTURE)

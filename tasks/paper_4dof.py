@@ -31,6 +31,13 @@ Two choices the paper leaves open, measured on this rig (see docs/summary.md):
 
     sparedof run tasks/paper_4dof.py --param case=2 --param detector=pivot --param dt=0.01
     sparedof run tasks/paper_4dof.py --param fault_joint=joint2 --param fault_at=15
+    sparedof run tasks/paper_4dof.py --param case=2 --param sensor=image --param outliers=0.05
+
+``feedforward=1`` adds the target's image velocity to the paper's eq. (3) law
+(u = Ĵ⁺ (K e + ẋ_d)): the servo no longer lags the circle. ``sensor=image`` measures
+the features through rendered frames and a blob tracker (``sparedof.imaging``);
+``outliers``, ``outlier_px``, ``missing`` and ``occlude`` inject tracker faults
+(``sparedof.faults``).
 
 A joint fault (``fault_joint``) brakes (or unpowers) that joint from ``fault_at`` on:
 the plant ignores its command, and the estimator has to notice by itself.
@@ -45,6 +52,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.scenario import JointGoal, Run, Scenario
+from sparedof.sensing import FAULT_PARAMETERS, SENSOR_PARAMETERS
 
 DESCRIPTION = (
     "Hosoda & Asada's 4-DoF arm tracking a circle with two cameras: case 1 without "
@@ -72,6 +80,10 @@ PARAMETERS: dict[str, Any] = {
     "fault_joint": "",  # a joint to fail during the run ("": none), e.g. joint4
     "fault_at": 25.0,  # s
     "fault_mode": "lock",  # "lock" (braked) or "free" (unpowered, at rest)
+    "feedforward": False,  # feed the target's image velocity forward (the paper: no, eq. 3)
+    "outlier_gate": True,  # reject feature points the prediction cannot explain
+    **SENSOR_PARAMETERS,
+    **FAULT_PARAMETERS,
 }
 
 CHOICES = {
@@ -81,6 +93,7 @@ CHOICES = {
     "solver": ("pinv", "qp"),
     "fault_joint": ("", "joint1", "joint2", "joint3", "joint4"),
     "fault_mode": ("lock", "free"),
+    "sensor": ("sim", "image"),
 }
 
 SERVO = "servo"
@@ -92,18 +105,14 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import paper_rig
     from sparedof.resolve import Stack
-    from sparedof.sim import FeatureSensor, JointFault, Simulation
+    from sparedof.sensing import make_sensor
+    from sparedof.sim import JointFault, Simulation
     from sparedof.tasks import AdaptiveVisualServo, AlternatingDither, JointLimits, Posture
 
     rig = paper_rig()
     robot = rig.robot
     n = robot.nv
-    sensor = FeatureSensor(
-        rig.features,
-        noise_px=params["noise_px"],
-        quantize_px=params["quantize_px"] or None,
-        seed=params["seed"],
-    )
+    sensor = make_sensor(rig.features, params, seed=params["seed"])
     options = {"gap": params["gap"]} if detect and params["detector"] == "gap" else {}
     estimator = JacobianEstimator(
         100.0 * np.vstack([np.eye(n), np.eye(n)]),
@@ -120,6 +129,8 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         gain=params["gain"],
         damping=params["damping"],
         name=SERVO,
+        feedforward=params["feedforward"],
+        outlier_gate=params["outlier_gate"],
     )
     posture = AlternatingDither(
         Posture(robot, {THETA3: params["theta3_goal"]}, gain=params["posture_gain"], name=POSTURE),

@@ -25,6 +25,11 @@ fixed joints between them, locked joints removed):
   multisine beside it (``dither``: persistent excitation of the spared directions, so
   the estimate of the null space stays fresh; 0 turns it off); joint limits.
 
+``sensor=image`` measures the tool point through rendered frames (the robot's links
+drawn as occluders) and a blob tracker; ``outliers``, ``outlier_px``, ``missing`` and
+``occlude`` inject tracker faults (``sparedof.faults``; the point is named after the
+tool frame). ``feedforward`` feeds the target's image velocity forward (default on).
+
 ``--json`` gives, under ``redundancy``: ``count`` (directions found),
 ``true_count`` (n − 3 for a spatial arm) and ``null_angle_deg`` (largest principal
 angle to the true null space from Pinocchio, at the end of the run).
@@ -38,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.scenario import Run, Scenario
+from sparedof.sensing import FAULT_PARAMETERS, SENSOR_PARAMETERS
 
 DESCRIPTION = (
     "Any serial URDF: automatic stereo cameras, an adaptive servo on the tool point "
@@ -70,9 +76,13 @@ PARAMETERS: dict[str, Any] = {
     "period": 5.0,  # s per turn
     "noise_px": 0.0,
     "seed": 0,
+    "feedforward": True,  # feed the target's image velocity forward
+    "outlier_gate": True,  # reject feature points the prediction cannot explain
+    **SENSOR_PARAMETERS,
+    **FAULT_PARAMETERS,
 }
 
-CHOICES = {"solver": ("pinv", "qp")}
+CHOICES = {"solver": ("pinv", "qp"), "sensor": ("sim", "image")}
 
 SERVO, POSTURE = "servo", "posture"
 
@@ -165,7 +175,8 @@ def build(params: dict[str, Any]) -> Scenario:
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
     from sparedof.placement import place_stereo
     from sparedof.resolve import Level, Stack
-    from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
+    from sparedof.sensing import make_sensor
+    from sparedof.sim import Simulation, Switchable, TaskSwitch
     from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
     from sparedof.tasks.probe import Probe
     from sparedof.trajectories import Circle
@@ -220,12 +231,14 @@ def build(params: dict[str, Any]) -> Scenario:
         min_steps=round(hold / dt) + 50,
     )
     servo = AdaptiveVisualServo(
-        FeatureSensor(features, noise_px=params["noise_px"], seed=params["seed"]),
+        make_sensor(features, params, seed=params["seed"]),
         ImageTarget(cams, [p0], path),
         estimator,
         gain=params["gain"],
         damping=params["damping"],
         name=SERVO,
+        feedforward=params["feedforward"],
+        outlier_gate=params["outlier_gate"],
     )
     posture = Posture(robot, q0, gain=params["posture_gain"], name=POSTURE)
     probe = Probe(

@@ -18,12 +18,13 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "sparedof"
 # floor of each top-level module or subpackage; a module may import its own floor or lower
 FLOORS = {
     "errors": 0, "trajectories": 0, "checks": 0, "kernels": 0, "subspace": 0,
-    "robot": 1, "camera": 1, "estimation": 1, "log": 1,
-    "features": 2, "viz": 2, "plots": 2, "placement": 2,
+    "measurement": 0,
+    "robot": 1, "camera": 1, "estimation": 1, "log": 1, "faults": 1,
+    "features": 2, "viz": 2, "plots": 2, "placement": 2, "imaging": 2,
     "tasks": 3,
     "resolve": 4,
     "sim": 5,
-    "scenario": 6, "report": 6, "commands": 6, "cli": 6,
+    "scenario": 6, "report": 6, "commands": 6, "cli": 6, "sensing": 6,
 }  # fmt: skip
 
 

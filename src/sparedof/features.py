@@ -305,6 +305,34 @@ class ImageTarget:
         shift = np.asarray(self.path(t), dtype=float) - self._start
         return self.points0_world + shift
 
+    def velocity(self, t: float) -> np.ndarray:
+        """ẋ_d(t) (m,), px/s: the path's velocity seen through each camera's
+        interaction matrix (the path's own ``velocity(t)`` when it has one, else a
+        central difference of the path over ±1e-6 s), in :class:`ImageFeatures` order.
+
+        Raises:
+            NotVisibleError: a target point is behind a camera.
+        """
+        vel = getattr(self.path, "velocity", None)
+        if callable(vel):
+            v = np.asarray(vel(t), dtype=float)
+        else:
+            h = 1e-6
+            v = (np.asarray(self.path(t + h), float) - np.asarray(self.path(t - h), float)) / (
+                2 * h
+            )
+        P = self.points(t)
+        out = np.empty(self.size)
+        k = 0
+        for cam in self.cameras:
+            pc = (P - cam._t) @ cam._R
+            for i in range(len(P)):
+                if pc[i, 2] <= MIN_DEPTH:
+                    raise cam._behind(P[i], float(pc[i, 2]), f"target point {i} at")
+                out[k : k + 2] = cam._interaction(pc[i], cam._R) @ v
+                k += 2
+        return out
+
     def __call__(self, t: float) -> np.ndarray:
         """Desired features x_d(t) (m,), px, in :class:`ImageFeatures` order.
 

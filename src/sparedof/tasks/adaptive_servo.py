@@ -5,29 +5,55 @@ The task never reads a robot model. It sees a measurement function
 cameras, a real robot's reads a tracker) and the joint encoders; it feeds the
 estimator with (Δθ, Δx) only. The estimator's detected redundant directions are
 the task's null space: the joint directions it spares to the tasks below.
+
+Real trackers lose points and report wrong ones (docs/notes/trackers.md):
+
+- the sensor may return a :class:`~sparedof.measurement.Measurement` (x, valid) or
+  an array with NaN for missing values. The servo works on the points it trusts:
+  their error rows and Jacobian rows (the others are zero rows, no constraint); the
+  estimator learns only rows with trusted data at both ends of Δx, so a missing row
+  is never evidence for or against redundancy. Fewer than ``min_points`` trusted
+  points: the task is idle, commands nothing, and says so (``metrics()["idle"]``);
+- each point is predicted from where it was last trusted, x̂ = x_a + Ĵ (θ − θ_a), and
+  an :class:`~sparedof.estimation.robust.OutlierGate` rejects a residual the noise
+  cannot explain, so one bad frame (or a burst) moves neither Ĵ nor the detector nor
+  the command. A point that comes back is tested against its prediction and taken
+  again (re-acquired).
+
+Moving targets: the stack asks the task for the velocity K e; with feed-forward
+(default) the servo asks for K e + ẋ_d, with ẋ_d the target's own ``velocity(t)``
+when it has one (``ImageTarget`` knows its path), else a finite difference of x_d
+over the control period. ``feedforward=False`` is the paper's eq. (3) law.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.estimation.robust import OutlierGate
 from sparedof.log import Detection
+from sparedof.measurement import as_measurement
 from sparedof.tasks.base import State, Task, as_vector
 
 Sensor = Callable[[State], Any]
 Target = Callable[[float], Any]
+
+FEEDFORWARD = ("auto", "difference", "off")
 
 
 class AdaptiveVisualServo(Task):
     """Image-feature servo, e = x_d(t) − x, with the Jacobian estimated from (Δθ, Δx).
 
     Args:
-        sensor: ``sensor(state) -> x`` (m,), px: any measurement function.
-        target: ``target(t) -> x_d`` (m,), px; or a constant (m,) vector.
+        sensor: ``sensor(state) -> x`` (m,), px (NaN: missing), or a
+            ``Measurement(x, valid)``: any measurement function.
+        target: ``target(t) -> x_d`` (m,), px; or a constant (m,) vector. A target
+            with ``velocity(t) -> ẋ_d`` (m,), px/s, feeds its velocity forward.
         estimator: a ``JacobianEstimator`` (or anything with its interface:
             ``update(dtheta, dx)``, ``J``, ``redundant_directions``, ``rank``,
             ``detections``). If None, one is built from ``J0``, ``rho``, ``detector``.
@@ -41,9 +67,22 @@ class AdaptiveVisualServo(Task):
         detector: the estimator's redundancy detector (when ``estimator`` is None).
         weight: weight inside a level.
         name: task name.
+        feedforward: ``"auto"`` or True (default): ẋ_d from ``target.velocity`` when
+            the target has it, else a finite difference; ``"difference"``: always the
+            finite difference; ``"off"`` or False: none (the paper's eq. (3)).
+        point_size: values per tracked point (2: a pixel (u, v)); m must be a multiple.
+        outlier_gate: an :class:`OutlierGate` for the m / point_size points, True
+            (default: one with its defaults) or False/None (every valid point trusted).
+        min_points: fewer trusted points than this and the task is idle (default 1).
 
     Attributes:
         detections: the detection events seen so far, with their control time.
+        idle: True when the last observation had fewer than ``min_points`` trusted points.
+
+    Raises:
+        ConfigurationError: a sensor that is not callable, both or neither of
+            ``estimator`` and ``J0``, an unknown ``feedforward``, or m not a multiple
+            of ``point_size``.
     """
 
     def __init__(
@@ -59,6 +98,10 @@ class AdaptiveVisualServo(Task):
         detector: Any = "gap",
         weight: float = 1.0,
         name: str = "servo",
+        feedforward: str | bool = "auto",
+        point_size: int = 2,
+        outlier_gate: OutlierGate | bool | None = True,
+        min_points: int = 1,
     ) -> None:
         super().__init__(name, gain, weight, damping)
         if not callable(sensor):
@@ -83,36 +126,72 @@ class AdaptiveVisualServo(Task):
         # public, so the simulator finds the features and world target (playback, truth)
         self.sensor = sensor
         self.target = target
+        self.feedforward = _feedforward_mode(name, feedforward)
+        velocity = getattr(target, "velocity", None)
+        self._velocity = velocity if callable(velocity) and self.feedforward == "auto" else None
+        self._init_points(point_size, outlier_gate, min_points)
         self.detections: list[Detection] = []
         self.step = 0
         self._q_prev: np.ndarray | None = None
-        self._x_prev: np.ndarray | None = None
         self._t_obs: float | None = None
+        self._t_prev: float | None = None
         self._x = np.zeros(self.m)
         self._x_d = np.zeros(self.m)
+        self._x_d_prev: np.ndarray | None = None
         self._e = np.zeros(self.m)
+        self._e_ctrl = self._e
         self._n_events = len(estimator.detections)
         self.accepted = False
+        self.idle = False
+
+    def _init_points(
+        self, point_size: int, gate: OutlierGate | bool | None, min_points: int
+    ) -> None:
+        d = int(point_size)
+        if d < 1 or self.m % d:
+            raise ConfigurationError(
+                f"{self.name}: point_size {point_size!r} must divide the {self.m} features"
+            )
+        self.point_size = d
+        self.points = self.m // d
+        if gate is True:
+            gate = OutlierGate(self.points, d)
+        elif gate is False:
+            gate = None
+        if gate is not None and (gate.points, gate.dim) != (self.points, d):
+            raise ConfigurationError(
+                f"{self.name}: outlier_gate is for {gate.points} points of {gate.dim}, "
+                f"the sensor has {self.points} of {d}"
+            )
+        self.outlier_gate: OutlierGate | None = gate
+        self.min_points = int(min_points)
+        P = self.points
+        self._used = np.zeros(P, dtype=bool)  # trusted in the last observation
+        self._rows_used = np.zeros(self.m, dtype=bool)
+        self._all_used = False
+        self._anchor_x = np.full(self.m, np.nan)  # last trusted value of each point
+        self._anchor_q = np.zeros((P, self.n))
+        self._gap = np.zeros(P, dtype=int)  # observations since the anchor (0: none)
+        self._x_meas = np.full(self.m, np.nan)  # last measurement, trusted or not
+        self._x_prev_used = np.full(self.m, np.nan)  # last measurement, NaN where not trusted
+        self._J_used: np.ndarray | None = None
+        self.missing = np.zeros(P, dtype=int)  # observations with the point missing
 
     @property
     def size(self) -> int:
         return self.m
 
-    def _measure(self, state: State) -> tuple[np.ndarray, np.ndarray]:
-        x = self._sensor(state)
-        if type(x) is not np.ndarray or x.dtype != np.float64:  # no numpy call when it is
-            x = np.asarray(x, dtype=float)
-        if x.shape != (self.m,):
-            raise ShapeError(f"{self.name}: sensor(state)", f"({self.m},)", x.shape)
+    def _measure(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        x, valid = as_measurement(f"{self.name}: sensor(state)", self._sensor(state), self.m)
         x_d = self._target(state.t)
         if type(x_d) is not np.ndarray or x_d.dtype != np.float64:
             x_d = np.asarray(x_d, dtype=float)
         if x_d.shape != (self.m,):
             raise ShapeError(f"{self.name}: target(t)", f"({self.m},)", x_d.shape)
-        return x, x_d
+        return x, valid, x_d
 
     def observe(self, state: State) -> None:
-        """Measure x, feed the estimator with (Δθ, Δx), store e = x_d(t) − x.
+        """Measure x, screen its points, feed the estimator with (Δθ, Δx), store e.
 
         A second call at the same time stamp does not update the estimator again.
         """
@@ -121,43 +200,141 @@ class AdaptiveVisualServo(Task):
             raise ShapeError(f"{self.name}: state.q", f"({self.n},)", q.shape)
         if self._t_obs is not None and state.t == self._t_obs:
             return
-        x, x_d = self._measure(state)
-        if self._q_prev is not None and self._x_prev is not None:
-            est = self.estimator
-            self.accepted = bool(est.update(q - self._q_prev, x - self._x_prev))
-            events = est.detections
-            # a new event is rare: no slice (a new list) on the steps without one
-            for ev in events[self._n_events :] if len(events) != self._n_events else ():
-                self.detections.append(
-                    Detection(
-                        task=self.name,
-                        step=self.step,
-                        t=float(state.t),
-                        kind=str(getattr(ev, "kind", "detect")),
-                        directions=np.array(ev.directions, dtype=float),
-                    )
-                )
-            self._n_events = len(events)
-        self._q_prev = q.copy()  # the caller may reuse its q buffer
-        self._x_prev = x
+        x, valid, x_d = self._measure(state)
+        d = self.point_size
+        present = valid if d == 1 else np.asarray(valid.reshape(self.points, d).all(axis=1))
+        self.missing += ~present
+        if self._q_prev is None:
+            used = present.copy()
+        else:
+            used = self._screen(x, present, q)
+            self._learn(x, used, q, float(state.t))
+        self._remember(x, used, q)
+        self._x_d_prev, self._t_prev = self._x_d if self.step else None, self._t_obs
         self._t_obs = float(state.t)
-        # x and x_d are kept by reference, as x_prev already is (the sensor's and the
-        # target's arrays are theirs to hand out, not to rewrite); metrics() copies them
         self._x = x
         self._x_d = x_d
-        self._e = x_d - x
+        self._e = x_d - x  # NaN on the rows without a value
+        self._e_ctrl = self._control_error(state.t, x_d)
         self.step += 1
 
+    def _screen(self, x: np.ndarray, present: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """The points to trust: present and, with a gate, consistent with the prediction."""
+        gate = self.outlier_gate
+        if gate is None:
+            return present.copy()
+        P, d = self.points, self.point_size
+        J = _raw_jacobian(self.estimator)
+        dq = q - self._q_prev
+        pred1 = J.dot(dq)
+        gap = self._gap
+        fresh = gap == 1
+        residual = x - self._anchor_x
+        residual -= pred1  # right for anchors at the previous step
+        step_motion = math.sqrt(float(dq.dot(dq)))
+        if fresh.all():
+            motion = np.full(P, step_motion)
+        else:
+            old = present & (gap > 1)
+            if old.any():  # points last trusted further back: predict from their anchor
+                rows = np.repeat(old, d)
+                Jp = J[rows].reshape(-1, d, self.n)
+                ahead = np.einsum("pdn,pn->pd", Jp, q - self._anchor_q[old])
+                residual[rows] = x[rows] - self._anchor_x[rows] - ahead.ravel()
+            motion = np.where(fresh, step_motion, np.linalg.norm(q - self._anchor_q, axis=1))
+        step = x - self._x_meas
+        step -= pred1
+        passed = gate.screen(residual.reshape(P, d), motion, fresh, step.reshape(P, d), step_motion)
+        return present & (passed | (gap == 0))
+
+    def _learn(self, x: np.ndarray, used: np.ndarray, q: np.ndarray, t: float) -> None:
+        """Feed the estimator with the rows trusted now and at the previous step."""
+        both = used & self._used
+        if not both.any():
+            self.accepted = False
+            return
+        dq = q - self._q_prev
+        dx = x - self._x_prev_used
+        if not both.all():
+            # rows without data at both ends: Δx := Ĵ Δθ, a zero innovation, so the
+            # estimate of those rows stays as it was (no evidence either way)
+            rows = np.repeat(both, self.point_size)
+            dx = np.where(rows, dx, _raw_jacobian(self.estimator).dot(dq))
+        est = self.estimator
+        self.accepted = bool(est.update(dq, dx))
+        events = est.detections
+        # a new event is rare: no slice (a new list) on the steps without one
+        for ev in events[self._n_events :] if len(events) != self._n_events else ():
+            self.detections.append(
+                Detection(
+                    task=self.name,
+                    step=self.step,
+                    t=t,
+                    kind=str(getattr(ev, "kind", "detect")),
+                    directions=np.array(ev.directions, dtype=float),
+                )
+            )
+        self._n_events = len(events)
+
+    def _remember(self, x: np.ndarray, used: np.ndarray, q: np.ndarray) -> None:
+        d = self.point_size
+        self._used = used
+        self._all_used = all_used = bool(used.all())
+        self._J_used = None
+        self._x_meas = x
+        if all_used:  # the usual case: every point trusted
+            self._rows_used = _all_true(self.m)
+            self.idle = self.points < self.min_points
+            self._x_prev_used = self._anchor_x = x
+            self._anchor_q[:] = q
+            self._gap = _ones(self.points)
+        else:
+            rows = used if d == 1 else np.repeat(used, d)
+            self._rows_used = rows
+            self.idle = int(used.sum()) < self.min_points
+            self._x_prev_used = np.where(rows, x, np.nan)
+            self._anchor_x = np.where(rows, x, self._anchor_x)
+            self._anchor_q[used] = q
+            self._gap = np.where(used, 1, np.where(self._gap > 0, self._gap + 1, 0))
+        self._q_prev = q.copy()  # the caller may reuse its q buffer
+
+    def _control_error(self, t: float, x_d: np.ndarray) -> np.ndarray:
+        """K⁻¹ × the task velocity asked for: e (+ ẋ_d / K), on the trusted rows, 0 elsewhere."""
+        if self.idle:
+            return np.zeros(self.m)
+        e = self._e if self._all_used else np.where(self._rows_used, self._e, 0.0)
+        if self.feedforward == "off" or self.gain == 0.0:
+            return e
+        if self._velocity is not None:
+            v = np.asarray(self._velocity(t), dtype=float)
+            if v.shape != (self.m,):
+                raise ShapeError(f"{self.name}: target.velocity(t)", f"({self.m},)", v.shape)
+        elif self._x_d_prev is not None and self._t_prev is not None and t > self._t_prev:
+            v = (x_d - self._x_d_prev) / (t - self._t_prev)
+        else:
+            return e
+        ff = v / self.gain
+        return e + (ff if self._all_used else np.where(self._rows_used, ff, 0.0))
+
     def error(self, state: State) -> np.ndarray:
-        """x_d(t) − x, px (measured at ``observe``; measured afresh at another time)."""
+        """K⁻¹ × the task velocity the servo asks for, px: x_d(t) − x on the trusted
+        rows (plus ẋ_d / K with feed-forward), 0 on the others and when idle (measured
+        at ``observe``; at another time, measured afresh, without screening)."""
         if self._t_obs is not None and state.t == self._t_obs:
-            return self._e
-        x, x_d = self._measure(state)
-        return x_d - x
+            return self._e_ctrl
+        x, valid, x_d = self._measure(state)
+        return np.where(valid, x_d - x, 0.0)
 
     def jacobian(self, state: State) -> np.ndarray:
-        """The estimate Ĵ (truncated to its latched rank after a detection), px/rad."""
-        return np.asarray(self.estimator.J)
+        """The estimate Ĵ (truncated to its latched rank after a detection), px/rad;
+        the rows of untrusted points are zero (all rows when idle)."""
+        J = np.asarray(self.estimator.J)
+        if self._all_used and not self.idle:
+            return J
+        if self._J_used is None:
+            keep = np.zeros(self.m, dtype=bool) if self.idle else self._rows_used
+            self._J_used = np.where(keep[:, None], J, 0.0)
+        return self._J_used
 
     def null_space(self, state: State) -> np.ndarray:
         """The detected redundant directions (n, k); n×0 before any detection."""
@@ -167,20 +344,70 @@ class AdaptiveVisualServo(Task):
         return N
 
     def metrics(self) -> dict[str, Any]:
-        """x, x_d, error (px), sigma (singular values of Ĵ), d (UD pivots), rank."""
+        """x, x_d, error (px; NaN on rows not trusted), sigma (singular values of Ĵ),
+        d (UD pivots), rank, and the tracking health: ``used`` (P,) 1 for a trusted
+        point, ``idle`` (1: too few points to act), ``rejected`` (P,) frames each point
+        was rejected as an outlier so far, ``missing`` (P,) frames it was missing."""
         est = self.estimator
         sigma = getattr(est, "singular_values", None)
         if sigma is None:
             sigma = np.linalg.svd(np.asarray(est.J), compute_uv=False)
+        e = self._e if self._all_used else np.where(self._rows_used, self._e, np.nan)
+        gate = self.outlier_gate
         out: dict[str, Any] = {
             "x": self._x.copy(),
             "x_d": self._x_d.copy(),
-            "error": self._e.copy(),
+            "error": e.copy() if e is self._e else e,
             "sigma": np.array(sigma, dtype=float),
             "rank": int(est.rank),
+            "used": self._used.astype(float),
+            "idle": float(self.idle),
+            "rejected": (gate.rejected if gate is not None else np.zeros(self.points)).astype(
+                float
+            ),
+            "missing": self.missing.astype(float),
         }
         # a "plain" estimator has no UD pivots (its .d raises rather than being None)
         d = getattr(est, "d", None) if getattr(est, "covariance", "ud") == "ud" else None
         if d is not None:
             out["d"] = np.array(d, dtype=float)
         return out
+
+
+def _feedforward_mode(name: str, value: str | bool) -> str:
+    if value is True:
+        return "auto"
+    if value is False or value is None:
+        return "off"
+    if value not in FEEDFORWARD:
+        raise ConfigurationError(
+            f"{name}: feedforward must be one of {list(FEEDFORWARD)} or a bool, got {value!r}"
+        )
+    return str(value)
+
+
+_SHARED: dict[tuple[str, int], np.ndarray] = {}
+
+
+def _all_true(m: int) -> np.ndarray:
+    """A shared read-only all-True mask of length m."""
+    a = _SHARED.get(("true", m))
+    if a is None:
+        a = _SHARED[("true", m)] = np.ones(m, dtype=bool)
+        a.flags.writeable = False
+    return a
+
+
+def _ones(p: int) -> np.ndarray:
+    """A shared read-only integer vector of ones (every gap 1)."""
+    a = _SHARED.get(("ones", p))
+    if a is None:
+        a = _SHARED[("ones", p)] = np.ones(p, dtype=int)
+        a.flags.writeable = False
+    return a
+
+
+def _raw_jacobian(estimator: Any) -> np.ndarray:
+    """The estimator's untruncated Ĵ (what its update predicts with), else its J."""
+    raw = getattr(estimator, "_internal_J", None)
+    return np.asarray(raw() if callable(raw) else estimator.J)

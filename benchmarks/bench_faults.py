@@ -1,0 +1,231 @@
+"""Tracker faults: outliers, missing points, occlusions and the rendered-image path.
+
+    python -m benchmarks.bench_faults              # print
+    python -m benchmarks.bench_faults --record     # and write its RESULTS.md section
+    python -m benchmarks.bench_faults --seeds 3 --cases paper   # a quicker look
+
+Cases (issue 12), 10 seeds each, on the paper arm's case 2 (``tasks/paper_4dof.py``)
+and on the Panda swap-in (``tasks/urdf_swap.py``):
+
+- clean; ``outliers=0.05, outlier_px=300``; ``outliers=0.4, outlier_px=300``;
+  ``outliers=0.4`` anywhere in the image; ``missing=0.1``; ``occlude=point1@10:12``;
+  ``sensor=image`` (rendered frames and the blob tracker), clean and with faults.
+
+Per run, measured by the benchmark from the truth (Pinocchio; the controller never
+reads it): the time of the first detection; wrong sparing (more directions latched
+than the true null space has, or a latched direction more than 10° from it, checked
+every 5 steps); the largest angle to the truth at the end; θ₃ at the end (paper);
+the image RMS of the true features after 1 s (``inlier RMS``: where the points
+really are, whatever the tracker reported), and over the points the servo trusted
+(``visible RMS``); the servo's rejected frames per point. With ``sensor=image``, the
+per-frame cost of rendering and tracking.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from benchmarks.harness import Bench
+from sparedof.scenario import find_task_file, load_scenario
+from sparedof.subspace import largest_angle_deg, null_space
+
+WRONG_DEG = 10.0  # a latched direction further than this from the truth is wrong sparing
+CHECK_EVERY = 5  # steps between checks of the latched directions against the truth
+
+FAULTS: dict[str, dict[str, Any]] = {
+    "clean": {},
+    "outliers 5 % at 300 px": {"outliers": 0.05, "outlier_px": 300.0},
+    "outliers 40 % at 300 px": {"outliers": 0.4, "outlier_px": 300.0},
+    "outliers 40 % anywhere": {"outliers": 0.4, "outlier_px": 0.0},
+    "missing 10 % of frames": {"missing": 0.1},
+    "occlude point1 10-12 s": {"occlude": "point1@10:12"},
+}
+IMAGE_FAULTS: dict[str, dict[str, Any]] = {
+    "image, clean": {"sensor": "image"},
+    "image, outliers 5 % at 300 px": {"sensor": "image", "outliers": 0.05, "outlier_px": 300.0},
+}
+
+
+@dataclass
+class Watch:
+    """Wraps a stack: after each solve, compares the servo's latched directions with
+    the true null space (from the features' Pinocchio Jacobian)."""
+
+    stack: Any
+    servo: Any
+    truth: Callable[[np.ndarray], np.ndarray]
+    worst_deg: float = 0.0
+    too_many: int = 0
+    steps: int = 0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def solve(self, state: Any, dt: float) -> np.ndarray:
+        u = self.stack.solve(state, dt)
+        self.steps += 1
+        if self.steps % CHECK_EVERY == 0:
+            N = np.asarray(self.servo.null_space(state))
+            if N.shape[1]:
+                T = self.truth(state.q)
+                if N.shape[1] > T.shape[1]:
+                    self.too_many += 1
+                angle = largest_angle_deg(N, T) if T.shape[1] else 90.0
+                self.worst_deg = max(self.worst_deg, angle if angle is not None else 90.0)
+        return u
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stack, name)
+
+
+def _servo(stack: Any) -> Any:
+    for level in stack.tasks:
+        for t in getattr(level, "tasks", None) or [level]:
+            inner = getattr(t, "inner", t)
+            if getattr(inner, "name", "") == "servo":
+                return inner
+    raise LookupError("no servo in the stack")
+
+
+def _run(scenario: str, params: dict[str, Any]) -> dict[str, Any]:
+    sf = load_scenario(find_task_file(scenario))
+    (run,) = sf.build(params).runs
+    sim = run.simulation
+    servo = _servo(sim.stack)
+    feats = getattr(servo.sensor, "features", None)
+    sensor = servo.sensor
+    watch = Watch(sim.stack, servo, lambda q: null_space(feats.jacobian(q), 1e-6, 1e-9))
+    sim.stack = watch
+    t0 = time.perf_counter()
+    log = run.execute(progress=False)
+    wall = time.perf_counter() - t0
+    data = log.tasks["servo"]
+    after = log.t >= run.after_s - 1e-12
+    true_x = np.array([feats.value(q) for q in log.q[after]])
+    err = data["x_d"][after] - true_x
+    used = np.repeat(data["used"][after] > 0.5, 2, axis=1)
+    detect = [d.t for d in log.detections if d.kind == "detect"]
+    final = null_space(feats.jacobian(log.q[-1]), 1e-6, 1e-9)
+    N = np.asarray(servo.null_space(None), dtype=float)
+    inner = getattr(sensor, "sensor", sensor)
+    out = {
+        "detect_s": detect[0] if detect else math.nan,
+        "count": N.shape[1],
+        "true_count": final.shape[1],
+        "final_deg": largest_angle_deg(N, final) if N.shape[1] else math.nan,
+        "worst_deg": watch.worst_deg,
+        "wrong": watch.too_many > 0 or watch.worst_deg > WRONG_DEG,
+        "rms": float(np.sqrt(np.mean(err**2))),
+        "rms_visible": float(np.sqrt(np.mean(err[used] ** 2))) if used.any() else math.nan,
+        "rejected": int(data["rejected"][-1].sum()),
+        "theta3": float(log.q[-1, 2]) if log.q.shape[1] == 4 else math.nan,
+        "wall_s": wall,
+        "stopped": log.meta.get("stopped"),
+    }
+    if hasattr(inner, "render_s") and inner.frames:
+        out["render_ms"] = 1e3 * inner.render_s / inner.frames
+        out["track_ms"] = 1e3 * inner.track_s / inner.frames
+    return out
+
+
+def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    def med(key: str) -> float:
+        vals = [r[key] for r in rows if key in r and not math.isnan(r[key])]
+        return statistics.median(vals) if vals else math.nan
+
+    return {
+        "n": len(rows),
+        "wrong": sum(r["wrong"] for r in rows),
+        "detected": sum(not math.isnan(r["detect_s"]) for r in rows),
+        "detect_s": med("detect_s"),
+        "worst_deg": max(r["worst_deg"] for r in rows),
+        "final_deg": med("final_deg"),
+        "rms": med("rms"),
+        "rms_max": max(r["rms"] for r in rows),
+        "rms_visible": med("rms_visible"),
+        "rejected": med("rejected"),
+        "theta3_err": max(abs(r["theta3"] + math.pi / 3) for r in rows),
+        "count": max(r["count"] for r in rows),
+        "true_count": rows[0]["true_count"],
+        "wall_s": med("wall_s"),
+        "render_ms": med("render_ms"),
+        "track_ms": med("track_ms"),
+        "stopped": sum(bool(r["stopped"]) for r in rows),
+    }
+
+
+def _cases(which: str) -> list[tuple[str, str, dict[str, Any]]]:
+    base_paper = {"case": "2"}
+    out = []
+    if which in ("all", "paper"):
+        out += [("paper", k, {**base_paper, **v}) for k, v in FAULTS.items()]
+        out += [("paper", k, {**base_paper, **v}) for k, v in IMAGE_FAULTS.items()]
+        out += [("paper", "clean, feedforward=1", {**base_paper, "feedforward": True})]
+    if which in ("all", "panda"):
+        out += [("panda", k, dict(v)) for k, v in FAULTS.items() if "occlude" not in v]
+        from sparedof.robot import Robot
+
+        tool = Robot.load("panda").frame_names[-1]
+        out += [("panda", "occlude tool point 6-7 s", {"occlude": f"{tool}@6:7"})]
+    return out
+
+
+SCENARIOS = {"paper": "paper_4dof.py", "panda": "urdf_swap.py"}
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--record", action="store_true", help="write the RESULTS.md section")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--cases", choices=("all", "paper", "panda"), default="all")
+    ap.add_argument("--only", default="", help="run only cases whose label contains this")
+    args = ap.parse_args(argv)
+    results: list[tuple[str, str, dict[str, Any]]] = []
+    for rig, label, params in _cases(args.cases):
+        if args.only and args.only not in label:
+            continue
+        seeds = 1 if not any(k in params for k in ("outliers", "missing", "sensor")) else args.seeds
+        rows = [_run(SCENARIOS[rig], {**params, "seed": s}) for s in range(seeds)]
+        s = _summary(rows)
+        results.append((rig, label, s))
+        print(f"[faults] {rig}: {label}: {_line(s)}", flush=True)
+    if args.record:
+        _record(results)
+
+
+def _line(s: dict[str, Any]) -> str:
+    parts = [
+        f"wrong {s['wrong']}/{s['n']}",
+        f"detected {s['detected']}/{s['n']} (median {s['detect_s']:.2f} s)",
+        f"directions {s['count']} (true {s['true_count']})",
+        f"worst {s['worst_deg']:.1f}°",
+        f"inlier RMS {s['rms']:.2f} px (max {s['rms_max']:.2f})",
+        f"visible RMS {s['rms_visible']:.2f} px",
+        f"rejected {s['rejected']:.0f}",
+    ]
+    if not math.isnan(s["theta3_err"]):
+        parts.append(f"|θ3 − goal| ≤ {s['theta3_err']:.4f} rad")
+    if not math.isnan(s["render_ms"]):
+        parts.append(f"render {s['render_ms']:.2f} ms + track {s['track_ms']:.2f} ms per frame")
+    if s["stopped"]:
+        parts.append(f"stopped {s['stopped']}")
+    return ", ".join(parts)
+
+
+def _record(results: list[tuple[str, str, dict[str, Any]]]) -> None:
+    bench = Bench("faults", "Tracker faults: outliers, missing points, occlusions, images",
+                  notes=__doc__.split("\n\n", 2)[2])  # fmt: skip
+    for rig, label, s in results:
+        bench.add(label, s["wall_s"], group=rig, note=_line(s))
+    bench.write()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
