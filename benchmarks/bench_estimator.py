@@ -28,9 +28,9 @@ import numpy as np
 
 from benchmarks.harness import Bench, interleaved, paired_ratio
 from sparedof.estimation import JacobianEstimator
-from sparedof.estimation.estimator import PYTHON_MAX_N
+from sparedof.estimation.covariance import PYTHON_MAX_N
 from sparedof.estimation.paper import PAPER_JACOBIAN, PAPER_PRIOR
-from sparedof.estimation.ud import UNROLL_MAX_N
+from sparedof.estimation.ud_kernel import UNROLL_MAX_N
 from sparedof.estimation.windup import long_run, rank_deficient_plant
 
 J_PAPER = PAPER_JACOBIAN

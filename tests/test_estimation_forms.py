@@ -12,9 +12,9 @@ import pytest
 
 from sparedof.errors import ConfigurationError
 from sparedof.estimation import JacobianEstimator, ud_factor
-from sparedof.estimation.ud import (
+from sparedof.estimation.ud import bierman_update as bierman_update_lists
+from sparedof.estimation.ud_kernel import (
     UNROLL_MAX_N,
-    bierman_update_lists,
     cols_from_flat,
     flat_from_cols,
     unrolled_bierman,
@@ -70,7 +70,7 @@ def test_list_and_numpy_forms_agree_with_a_detector_under_noise(n):
     assert a.noise == pytest.approx(b.noise, rel=1e-9)
     np.testing.assert_allclose(a.J, b.J, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(a.d, b.d, rtol=1e-9)
-    np.testing.assert_allclose(a._error_matrix(), b._error_matrix(), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(a.error_covariance, b.error_covariance, rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(a.gain, b.gain, rtol=1e-9, atol=1e-15)
 
 
@@ -89,7 +89,7 @@ def test_copies_go_on_computing_the_same(python_max_n, how):
         _noisy_run(e, J, H[60:], noise[60:])
     assert np.array_equal(est.J, twin.J)
     assert np.array_equal(est.d, twin.d)
-    assert np.array_equal(est._error_matrix(), twin._error_matrix())
+    assert np.array_equal(est.error_covariance, twin.error_covariance)
     assert np.array_equal(est.excitation, twin.excitation)
     assert est.noise == twin.noise
 

@@ -169,7 +169,7 @@ def test_error_covariance_follows_its_recursion():
         noise = np.random.default_rng(1000 + r).normal(size=(61, m)) * sigma
         for k, h in enumerate(H):  # Δx = J Δθ + n_{k+1} − n_k, from the true J
             est.update(h, J_PAPER @ h + noise[k + 1] - noise[k])
-        runs.append(est._internal_J().copy())
+        runs.append(est.estimate.copy())
     C = np.zeros((n, n))
     ref = JacobianEstimator(J_PAPER, **kw)
     for h in H:
@@ -177,7 +177,7 @@ def test_error_covariance_follows_its_recursion():
         K = ref.gain
         A = np.eye(n) - np.outer(K, h)
         C = A @ C @ A.T + np.outer(K, K)
-    np.testing.assert_allclose(ref._error_matrix(), C, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(ref.error_covariance, C, rtol=1e-9, atol=1e-12)
     # the spread of Ĵ v along the most and least certain directions, against 2σ² vᵀ C v
     # (white noise on x makes Δx's noise 2σ² and correlated from step to step, so
     # within a factor 2)

@@ -87,12 +87,12 @@ def test_ud_factor_roundtrip_and_rejects_indefinite():
         ud_factor(np.array([[1.0, 0.5], [0.0, 1.0]]))
 
 
-def test_plain_update_loses_definiteness_where_ud_does_not():
+def test_literal_update_loses_definiteness_where_ud_does_not():
     """Excitation confined to a plane at ρ = 0.8 with no clamp: the reason for UD."""
     rng = np.random.default_rng(1)
     n = 4
     kw = dict(dead_zone=0.0, d_max=np.inf)
-    plain = JacobianEstimator(np.ones((2, n)), covariance="plain", **kw)
+    plain = JacobianEstimator(np.ones((2, n)), covariance="literal", **kw)
     ud = JacobianEstimator(np.ones((2, n)), covariance="ud", **kw)
     B = rng.normal(size=(n, 2))
     plain_lost = False
@@ -137,7 +137,9 @@ def test_wind_up_grows_like_rho_to_the_minus_k(python_max_n):
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered")
-@pytest.mark.parametrize("covariance,python_max_n", [("ud", 100), ("ud", 0), ("plain", 0)])
+@pytest.mark.parametrize(
+    "covariance,python_max_n", [("ud", 100), ("ud", 0), ("plain", 0), ("literal", 0)]
+)
 def test_bad_input_raises_and_leaves_state_unchanged(covariance, python_max_n):
     rng = np.random.default_rng(2)
     est = JacobianEstimator(

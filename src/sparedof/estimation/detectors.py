@@ -81,11 +81,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Protocol, cast
+from typing import Any
 
 import numpy as np
 
+from sparedof.checks import positive
 from sparedof.errors import ConfigurationError
+from sparedof.estimation.snapshot import EstimateSnapshot
+
+__all__ = [
+    "DETECTORS",
+    "DetectionEvent",
+    "Detector",
+    "GapDetector",
+    "PivotDetector",
+    "Proposal",
+    "Spectrum",
+    "make_detector",
+]
 
 
 @dataclass(frozen=True)
@@ -107,38 +120,50 @@ class DetectionEvent:
     unknown: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
-class EstimatorView(Protocol):
-    """What a detector reads from the estimator (duck-typed; see JacobianEstimator)."""
+@dataclass(frozen=True)
+class Spectrum:
+    """The SVD of Ĵ at a check.
 
-    @property
-    def steps(self) -> int: ...
-    def _internal_J(self) -> np.ndarray: ...
-    def _pivots(self) -> np.ndarray: ...
-    def _U_matrix(self) -> np.ndarray: ...
-    def _excitation(self) -> np.ndarray: ...
-    def _noise_var(self) -> float: ...
-    def _P_matrix(self) -> np.ndarray: ...
-    def _uncertainty(self, T: np.ndarray, P: np.ndarray) -> float: ...
+    Attributes:
+        values: (n,) singular values of Ĵ, descending, px/rad (zeros past min(m, n)).
+        right_vectors: (n, n) Vᵀ (rows: right singular vectors, unit joint
+            directions), or None when the check needed no vectors
+            (:meth:`Detector.needs_vectors`).
+    """
+
+    values: np.ndarray
+    right_vectors: np.ndarray | None
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class Proposal:
+    """A candidate redundancy, after the excitation gate.
+
+    Attributes:
+        directions: (n, k) orthonormal, excited: redundant if confirmed.
+        unknown: (n, u) orthonormal, never excited enough (unknown, not spared).
+    """
+
+    directions: np.ndarray
+    unknown: np.ndarray
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=float)
     a.flags.writeable = False
     return a
 
 
-def _positive(name: str, value: Any, integer: bool = False) -> Any:
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and value > 0
-    if integer:
-        ok = ok and float(value) == int(value)
-    if not ok or not np.isfinite(value):
-        kind = "a positive integer" if integer else "a positive finite number"
-        raise ConfigurationError(f"{name} must be {kind}, got {value!r}")
-    return int(value) if integer else float(value)
-
-
 class Detector:
     """Base class: latch, tracking, growth and release; subclasses propose candidates.
+
+    A check (:meth:`observe`, every ``refresh`` accepted updates) runs four steps:
+    track (re-estimate a latched N), release (drop a latch the data contradict),
+    propose (:meth:`propose`: candidate subspaces, gated by excitation into
+    redundant and unknown parts, then :meth:`still_small`) and confirm
+    (:meth:`confirm`: latch after ``confirm`` agreeing checks). A new detector
+    overrides :meth:`propose` (and :meth:`needs_vectors`), and may override
+    :meth:`confirm` to add its own certificate before latching.
 
     Args:
         refresh: run the check (and its one SVD) every this many accepted updates.
@@ -158,18 +183,21 @@ class Detector:
             estimate's gap below them is under ``track_gap``).
         track_gap: σ_{r+1}/σ_r below which the latched directions are re-estimated.
         confirm: consecutive checks that must propose the same number of
-            directions before they latch (the estimate converges abruptly: the
-            first check past the threshold can still be a few degrees off).
+            directions before they latch.
         grow_confirm: the same for adding directions to a latched redundancy.
-            Longer: a weak but real direction of a nonlinear plant can dip for a
-            check or two while a lower task sweeps the configuration (seen on the
-            paper's arm at 10 ms, σ₃ ≈ 80 px/rad dipping to 7); a true extra null
-            direction stays null.
         confidence: z, how many estimated noise levels (see module doc) a
             judgement must clear when the estimator has seen sensor noise.
+
+    Raises:
+        ConfigurationError: an option that is not a positive number (integer
+            where counted).
     """
 
     name = "detector"
+    #: Whether candidates must be small against all that is kept (the pivot
+    #: detector, the paper's, does not look at Ĵ).
+    check_small = True
+    _small_ratio = 0.2
 
     def __init__(
         self,
@@ -186,17 +214,17 @@ class Detector:
         grow_confirm: int = 6,
         confidence: float = 3.0,
     ) -> None:
-        self.refresh = _positive("refresh", refresh, integer=True)
-        self.min_steps = _positive("min_steps", min_steps, integer=True)
-        self.min_excitation = _positive("min_excitation", min_excitation)
-        self.release_ratio = _positive("release_ratio", release_ratio)
-        self.release_growth = _positive("release_growth", release_growth)
-        self.release_count = _positive("release_count", release_count, integer=True)
+        self.refresh = positive("refresh", refresh, integer=True)
+        self.min_steps = positive("min_steps", min_steps, integer=True)
+        self.min_excitation = positive("min_excitation", min_excitation)
+        self.release_ratio = positive("release_ratio", release_ratio)
+        self.release_growth = positive("release_growth", release_growth)
+        self.release_count = positive("release_count", release_count, integer=True)
         self.track = bool(track)
-        self.track_gap = _positive("track_gap", track_gap)
-        self.confirm = _positive("confirm", confirm, integer=True)
-        self.grow_confirm = _positive("grow_confirm", grow_confirm, integer=True)
-        self.confidence = _positive("confidence", confidence)
+        self.track_gap = positive("track_gap", track_gap)
+        self.confirm_count = positive("confirm", confirm, integer=True)
+        self.grow_confirm = positive("grow_confirm", grow_confirm, integer=True)
+        self.confidence = positive("confidence", confidence)
         self.bind(0)
 
     # state -----------------------------------------------------------------
@@ -211,10 +239,7 @@ class Detector:
         self._quiet_until = 0
         self._pending = 0
         self._pending_k = -1
-        self._P: np.ndarray | None = None  # P at the current check (noisy estimators)
-        self._noisy = False
         self._vectors_needed = False  # at the last check
-        self._est: Any = None
 
     @property
     def directions(self) -> np.ndarray:
@@ -239,72 +264,22 @@ class Detector:
         self._hits = 0
         self._pending = 0
         self._quiet_until = step + self.min_steps
-        return DetectionEvent(
-            step, "release", _readonly(self._N), self.name, _readonly(self._unknown)
-        )
+        return DetectionEvent(step, "release", _frozen(self._N), self.name, _frozen(self._unknown))
 
     # the check ---------------------------------------------------------------
-    def observe(self, est: EstimatorView) -> DetectionEvent | None:
-        """Called after every accepted update; updates :attr:`directions`.
+    def observe(self, snap: EstimateSnapshot) -> DetectionEvent | None:
+        """One check: track, release, propose, confirm; updates :attr:`directions`.
 
         Returns:
             A detection or release event, or None.
         """
-        step = est.steps
+        step = snap.step
         if step % self.refresh or step < self._quiet_until:
             return None
-        J = est._internal_J()
-        n = self._n
-        noise = getattr(est, "_noise_var", None)
-        self._noisy = bool(noise is not None and noise() > 0.0)
-        self._est = est
-        self._P = None
-        if self._noisy:  # the noise-induced error covariance of a row of Ĵ (P if not kept)
-            err = getattr(est, "_error_matrix", None) or est._P_matrix
-            self._P = err()
-        k = self._N.shape[1]
-        sig = Vt = None
-        # the singular values may be all this check needs (unless the last check
-        # needed the vectors: a gap seen once tends to stay, and then the values
-        # alone would be one SVD too many)
-        if not (k or self._noisy or self._vectors_needed):
-            sig = _padded(np.linalg.svd(J, compute_uv=False), n)
-            if self._needs_vectors(sig):
-                sig = None
-        if sig is None:
-            # Vt (n, n) whole: the thin SVD has it when m >= n (and is cheaper)
-            _, s, Vt = np.linalg.svd(J, full_matrices=J.shape[0] < n)
-            sig = _padded(s, n)
-        self._vectors_needed = bool(k or self._noisy or self._needs_vectors(sig))
-        if k:
-            u = self._unknown.shape[1]
-            r = n - k - u  # directions the task uses
-            top = sig[r - 1] if r >= 1 else 0.0
-            # First follow the configuration, then judge the latch. Only re-estimate N
-            # while the estimate shows it clearly (σ_{r+1}/σ_r < track_gap); under
-            # sensor noise the trailing vectors of a noise-floor estimate wander.
-            tracking = self.track and top > 0.0 and sig[r] < self.track_gap * top
-            Vt = cast(np.ndarray, Vt)  # always computed when latched (k > 0)
-            if tracking and self._noisy:  # and the trailing vectors are not mostly noise
-                tracking = self.confidence * self._unc(Vt[r:].T) < self.release_ratio * top
-            if tracking:
-                T = Vt[r:].T  # trailing subspace (n, k + u)
-                if u:
-                    self._N = _closest(T, self._N)
-                    self._unknown = _closest(T, self._unknown)
-                else:
-                    self._N = T  # the whole trailing subspace: any basis of it will do
-            # ‖Ĵ N‖₂: the largest trailing σ when N is exactly the trailing subspace
-            along = float(sig[r]) if tracking and not u else _norm2(J.dot(self._N))
-
-            # The reference σ is the larger of now and at the latch, so that kept
-            # directions still converging towards zero (a redundancy about to grow)
-            # do not look like a release.
-            if (
-                along > self.release_ratio * max(top, self._ref_sigma)
-                and along > self.release_growth * self._ref_along
-                and (not self._noisy or along > self.confidence * self._unc(self._N))
-            ):
+        spectrum = self._spectrum(snap)
+        if self.latched:
+            along = self._track(snap, spectrum)
+            if self._release_hit(snap, spectrum, along):
                 self._hits += 1
                 if self._hits >= self.release_count:
                     return self.release(step)
@@ -312,41 +287,114 @@ class Detector:
                 self._hits = 0
         if step < self.min_steps:
             return None
-        # detection, or growth of a latched redundancy (never shrinking but by release)
-        N = unknown = None
-        for cand in self._propose(est, sig, Vt):
+        return self.confirm(snap, self._best_proposal(snap, spectrum))
+
+    def _spectrum(self, snap: EstimateSnapshot) -> Spectrum:
+        """The SVD of Ĵ, without the vectors when this check cannot need them."""
+        J, n = snap.J, self._n
+        noisy = snap.noisy
+        sig = Vt = None
+        # the singular values may be all this check needs (unless the last check
+        # needed the vectors: a gap seen once tends to stay, and then the values
+        # alone would be one SVD too many)
+        if not (self.latched or noisy or self._vectors_needed):
+            sig = _padded(np.linalg.svd(J, compute_uv=False), n)
+            if self.needs_vectors(sig):
+                sig = None
+        if sig is None:
+            # Vt (n, n) whole: the thin SVD has it when m >= n (and is cheaper)
+            _, s, Vt = np.linalg.svd(J, full_matrices=J.shape[0] < n)
+            sig = _padded(s, n)
+        self._vectors_needed = bool(self.latched or noisy or self.needs_vectors(sig))
+        return Spectrum(sig, Vt)
+
+    def _kept_rank(self) -> int:
+        """r: the directions the task uses (n − latched − unknown)."""
+        return self._n - self._N.shape[1] - self._unknown.shape[1]
+
+    def _track(self, snap: EstimateSnapshot, spectrum: Spectrum) -> float:
+        """Re-estimate the latched N within the trailing subspace of Ĵ; returns ‖Ĵ N‖₂.
+
+        Only while the estimate shows it clearly (σ_{r+1}/σ_r < track_gap) and, under
+        noise, while the trailing vectors are not mostly noise.
+        """
+        sig, Vt = spectrum.values, spectrum.right_vectors
+        if Vt is None:  # always computed when latched
+            raise ConfigurationError("a latched check needs the singular vectors")
+        u = self._unknown.shape[1]
+        r = self._kept_rank()
+        top = sig[r - 1] if r >= 1 else 0.0
+        tracking = self.track and top > 0.0 and sig[r] < self.track_gap * top
+        if tracking and snap.noisy:
+            tracking = self.confidence * snap.uncertainty(Vt[r:].T) < self.release_ratio * top
+        if tracking:
+            T = Vt[r:].T  # trailing subspace (n, k + u)
+            if u:
+                self._N = _closest(T, self._N)
+                self._unknown = _closest(T, self._unknown)
+            else:
+                self._N = T  # the whole trailing subspace: any basis of it will do
+        # ‖Ĵ N‖₂: the largest trailing σ when N is exactly the trailing subspace
+        return float(sig[r]) if tracking and not u else _norm2(snap.J.dot(self._N))
+
+    def _release_hit(self, snap: EstimateSnapshot, spectrum: Spectrum, along: float) -> bool:
+        """Whether ‖Ĵ N‖ = ``along`` contradicts the latch at this check.
+
+        The reference σ is the larger of now and at the latch, so that kept
+        directions still converging towards zero (a redundancy about to grow) do
+        not look like a release.
+        """
+        r = self._kept_rank()
+        top = spectrum.values[r - 1] if r >= 1 else 0.0
+        return (
+            along > self.release_ratio * max(top, self._ref_sigma)
+            and along > self.release_growth * self._ref_along
+            and (not snap.noisy or along > self.confidence * snap.uncertainty(self._N))
+        )
+
+    def _best_proposal(self, snap: EstimateSnapshot, spectrum: Spectrum) -> Proposal | None:
+        """The first candidate that grows the latch, is excited and is still small."""
+        k = self._N.shape[1]
+        found = None
+        for cand in self.propose(snap, spectrum):
             if cand.shape[1] <= k:
                 break  # candidates come largest first
-            N_c, unk_c = self._gate(cand, est._excitation())
-            if N_c.shape[1] > k and (not self.check_small or self._still_small(J, N_c)):
-                N, unknown = N_c, unk_c
-                break
-            if unknown is None and not k:
-                self._unknown = unk_c  # report what is unknown, even without a detection
-        if N is None or unknown is None:
+            gated = self.gate(cand, snap.excitation)
+            if gated.directions.shape[1] > k and (
+                not self.check_small or self.still_small(snap, gated.directions)
+            ):
+                return gated
+            if found is None and not k:
+                self._unknown = gated.unknown  # report what is unknown, even undetected
+        return found
+
+    def confirm(self, snap: EstimateSnapshot, proposal: Proposal | None) -> DetectionEvent | None:
+        """Latch ``proposal`` once ``confirm`` (``grow_confirm`` when growing)
+        consecutive checks propose as many directions; returns the detect event."""
+        if proposal is None:
             self._pending = 0
             return None
-        kc = N.shape[1]
+        growing = self.latched
+        kc = proposal.directions.shape[1]
         self._pending = self._pending + 1 if kc == self._pending_k else 1
         self._pending_k = kc
-        if self._pending < (self.grow_confirm if k else self.confirm):
+        if self._pending < (self.grow_confirm if growing else self.confirm_count):
             return None
         self._pending = 0
-        self._N, self._unknown = N, unknown
+        return self.latch(snap, proposal)
+
+    def latch(self, snap: EstimateSnapshot, proposal: Proposal) -> DetectionEvent:
+        """Take ``proposal`` as the redundancy now; returns the detect event."""
+        N, J = proposal.directions, snap.J
+        self._N, self._unknown = N, proposal.unknown
         self._hits = 0
         kept = _kept_singular_values(J, N)
         self._ref_sigma = float(kept.min()) if kept.size else 0.0
         self._ref_along = _norm2(J.dot(N))
-        return DetectionEvent(step, "detect", _readonly(N), self.name, _readonly(unknown))
+        return DetectionEvent(snap.step, "detect", _frozen(N), self.name, _frozen(proposal.unknown))
 
-    def _unc(self, T: np.ndarray) -> float:
-        """u(T) at this check, px/rad (0 when the estimator has seen no noise)."""
-        if not self._noisy or self._P is None:
-            return 0.0
-        return float(self._est._uncertainty(T, self._P))
-
-    def _gate(self, T: np.ndarray, E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Split the candidate subspace T into redundant (excited) and unknown parts.
+    def gate(self, T: np.ndarray, E: np.ndarray) -> Proposal:
+        """Split the candidate subspace T (n, c) into redundant (excited) and unknown parts.
 
         The unexcited subspace is spanned by the eigenvectors of E with less than
         ``min_excitation``; a direction of span(T) is redundant only if it is within
@@ -355,40 +403,32 @@ class Detector:
         w, V = np.linalg.eigh(E)
         unexcited = V[:, w < self.min_excitation]
         if unexcited.shape[1] == 0:
-            return T, T[:, :0]
+            return Proposal(T, T[:, :0])
         _, sv, Wt = np.linalg.svd(unexcited.T @ T, full_matrices=True)
         sines = np.zeros(T.shape[1])
         sines[: sv.size] = sv
         red = sines < 0.1
-        return T @ Wt[red].T, T @ Wt[~red].T
+        return Proposal(T @ Wt[red].T, T @ Wt[~red].T)
 
-    def _propose(
-        self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray | None
-    ) -> list[np.ndarray]:
-        """Candidate subspaces (n, c), most directions first; ``sig``, ``Vt``: SVD of Ĵ
-        (``Vt`` None when :meth:`_needs_vectors` said no)."""
+    def propose(self, snap: EstimateSnapshot, spectrum: Spectrum) -> list[np.ndarray]:
+        """Candidate subspaces (n, c), orthonormal, most directions first (extension point)."""
         raise NotImplementedError
 
-    def _needs_vectors(self, sig: np.ndarray) -> bool:
+    def needs_vectors(self, sig: np.ndarray) -> bool:
         """Whether a check of an unlatched, noise-free estimate with these singular
-        values needs the singular vectors too (else one SVD without them, ~5 µs less)."""
+        values needs the singular vectors too (else one SVD without them)."""
         return True
 
-    def _still_small(self, J: np.ndarray, N: np.ndarray) -> bool:
+    def still_small(self, snap: EstimateSnapshot, N: np.ndarray) -> bool:
         """Whether Ĵ N is small against every direction kept, unknown ones included.
 
         Directions with structurally zero gain (e.g. the unused joints of an
         m < n prior) are left out of the reference.
         """
-        s_keep = _kept_singular_values(J, N)
+        s_keep = _kept_singular_values(snap.J, N)
         if s_keep.size == 0:
             return True
-        return _norm2(J.dot(N)) < self._small_ratio * float(s_keep.min())
-
-    _small_ratio = 0.2
-    #: Whether candidates must be small against all that is kept (the pivot detector,
-    #: the paper's, does not look at Ĵ).
-    check_small = True
+        return _norm2(snap.J.dot(N)) < self._small_ratio * float(s_keep.min())
 
 
 def _padded(s: np.ndarray, n: int) -> np.ndarray:
@@ -431,16 +471,18 @@ class GapDetector(Detector):
     """Singular-value gap of the estimate Ĵ, gated by excitation.
 
     Args:
-        gap: latch rank r when σ_{r+1}/σ_r < gap (σ of Ĵ, descending). 0.02, not
-            ERRATA's 0.05: the paper's arm has σ₃/σ₂ ≈ 0.07 (82 vs 1165 px/rad), and
-            a transient underestimate of σ₃ crossed 0.05; a converged null direction
-            falls to ~1e-4 of σ_r noise-free.
+        gap: latch rank r when σ_{r+1}/σ_r < gap (σ of Ĵ, descending), in (0, 1).
+            0.02 (docs/notes/estimation.md: why not 0.05).
         trigger_ratio: if set, wait until the pivots' max d / min d exceeds it
-            once (the pivot trigger of ERRATA.md) before looking at the gap.
+            once (the pivot trigger, docs/notes/paper-corrections.md) before
+            looking at the gap.
         resolution: under sensor noise, a gap at r needs σ_{r+1} + z·u ≤
-            resolution · σ_r (module doc): the null directions are then known to
-            within about resolution/z rad of tilt towards the kept ones. 0.2.
+            resolution · σ_r (module doc), in (0, 1): the null directions are then
+            known to within about resolution/z rad of tilt towards the kept ones.
         **kwargs: see :class:`Detector`.
+
+    Raises:
+        ConfigurationError: an option out of range.
     """
 
     name = "gap"
@@ -453,67 +495,71 @@ class GapDetector(Detector):
         **kwargs: Any,
     ):
         super().__init__(**kwargs)
-        self.gap = _positive("gap", gap)
-        self.resolution = _positive("resolution", resolution)
+        self.gap = positive("gap", gap)
+        self.resolution = positive("resolution", resolution)
         if not self.resolution < 1.0:
             raise ConfigurationError(f"resolution must be in (0, 1), got {resolution!r}")
         self._small_ratio = self.gap
         if not self.gap < 1.0:
             raise ConfigurationError(f"gap must be in (0, 1), got {gap!r}")
         self.trigger_ratio = (
-            None if trigger_ratio is None else _positive("trigger_ratio", trigger_ratio)
+            None if trigger_ratio is None else positive("trigger_ratio", trigger_ratio)
         )
         self._triggered = trigger_ratio is None
 
-    def _needs_vectors(self, sig: np.ndarray) -> bool:
+    def needs_vectors(self, sig: np.ndarray) -> bool:
         sl = sig.tolist()  # the vectors only matter below a gap
         return any(sl[r] < self.gap * sl[r - 1] for r in range(1, len(sl)))
 
-    def _propose(
-        self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray | None
-    ) -> list[np.ndarray]:
+    def propose(self, snap: EstimateSnapshot, spectrum: Spectrum) -> list[np.ndarray]:
+        """Every trailing subspace below a (significant) gap, most directions first.
+
+        The caller takes the first whose excited part is small against all that is
+        kept (unknown directions included): a weak but real σ next to a
+        never-excited prior direction is not a rank boundary.
+        """
         if not self._triggered:
-            d = est._pivots()
+            d = snap.pivots
             if float(d.max()) <= self.trigger_ratio * float(d.min()):  # type: ignore[operator]
                 return []
             self._triggered = True
-        sl = sig.tolist()
-        if sl[0] <= 0.0:
+        sl = spectrum.values.tolist()
+        Vt = spectrum.right_vectors
+        if sl[0] <= 0.0 or Vt is None:  # Vt None: no gap (see needs_vectors)
             return []
-        # Every boundary with a gap, most directions first. The caller takes the
-        # first whose excited part is small against all that is kept (unknown
-        # directions included): a weak but real σ (σ₃ of the paper's J is 0.13 σ₂)
-        # next to a never-excited prior direction is not a rank boundary.
         out: list[np.ndarray] = []
-        gap = self.gap
-        if Vt is None:  # no gap (see _needs_vectors)
-            return out
         for r in range(1, len(sl)):
-            if sl[r] < gap * sl[r - 1] and (
-                not self._noisy or self._significant(sl[r], sl[r - 1], Vt[r:].T, Vt[r - 1 : r].T)
+            if sl[r] < self.gap * sl[r - 1] and (
+                not snap.noisy
+                or self._significant(snap, sl[r], sl[r - 1], Vt[r:].T, Vt[r - 1 : r].T)
             ):
                 out.append(Vt[r:].T)
         return out
 
-    def _significant(self, small: float, kept: float, T: np.ndarray, v: np.ndarray) -> bool:
+    def _significant(
+        self, snap: EstimateSnapshot, small: float, kept: float, T: np.ndarray, v: np.ndarray
+    ) -> bool:
         """Whether ‖Ĵ T‖ = ``small`` is a gap below the kept singular value ``kept``
         (v its direction): the ratio test, and under noise the confidence tests."""
         if not small < self.gap * kept:
             return False
-        if not self._noisy:
+        if not snap.noisy:
             return True
         z = self.confidence
-        return small + z * self._unc(T) <= self.resolution * kept and kept >= 2.0 * z * self._unc(v)
+        return small + z * snap.uncertainty(T) <= self.resolution * kept and (
+            kept >= 2.0 * z * snap.uncertainty(v)
+        )
 
-    def _still_small(self, J: np.ndarray, N: np.ndarray) -> bool:
-        s_keep = _kept_singular_values(J, N)
+    def still_small(self, snap: EstimateSnapshot, N: np.ndarray) -> bool:
+        s_keep = _kept_singular_values(snap.J, N)
         if s_keep.size == 0:
             return True
-        along = _norm2(J.dot(N))
-        if not self._noisy:
-            return along < self._small_ratio * float(s_keep.min())
-        return along < self._small_ratio * float(s_keep.min()) and (
-            along + self.confidence * self._unc(N) <= self.resolution * float(s_keep.min())
+        along = _norm2(snap.J.dot(N))
+        small = along < self._small_ratio * float(s_keep.min())
+        if not snap.noisy:
+            return small
+        return small and (
+            along + self.confidence * snap.uncertainty(N) <= self.resolution * float(s_keep.min())
         )
 
 
@@ -525,6 +571,9 @@ class PivotDetector(Detector):
             (largest ratio between consecutive sorted d's).
         **kwargs: see :class:`Detector`. ``track`` defaults to False: the
             direction stays the flagged u_j, as in the paper.
+
+    Raises:
+        ConfigurationError: an option out of range.
     """
 
     name = "pivot"
@@ -533,22 +582,21 @@ class PivotDetector(Detector):
     def __init__(self, ratio: float = 1e3, **kwargs: Any):
         kwargs.setdefault("track", False)
         super().__init__(**kwargs)
-        self.ratio = _positive("ratio", ratio)
+        self.ratio = positive("ratio", ratio)
 
-    def _needs_vectors(self, sig: np.ndarray) -> bool:
+    def needs_vectors(self, sig: np.ndarray) -> bool:
         return False  # the candidates come from the pivots and U
 
-    def _propose(
-        self, est: EstimatorView, sig: np.ndarray, Vt: np.ndarray | None
-    ) -> list[np.ndarray]:
-        d = est._pivots()
+    def propose(self, snap: EstimateSnapshot, spectrum: Spectrum) -> list[np.ndarray]:
+        """The orthonormalised columns u_j of the wound-up pivots, if they stand out."""
+        d = snap.pivots
         order = np.argsort(d)[::-1]  # most wound-up first
         ds = d[order]
         steps = ds[:-1] / ds[1:]
         i = int(np.argmax(steps))
         if steps[i] <= self.ratio:
             return []
-        Q, _ = np.linalg.qr(est._U_matrix()[:, order[: i + 1]])
+        Q, _ = np.linalg.qr(snap.U[:, order[: i + 1]])
         return [Q]
 
 
@@ -556,7 +604,11 @@ DETECTORS: dict[str, type[Detector]] = {"gap": GapDetector, "pivot": PivotDetect
 
 
 def make_detector(spec: str | Detector, **options: Any) -> Detector:
-    """A detector from its name (``"gap"``, ``"pivot"``) and options, or the object itself."""
+    """A detector from its name (``"gap"``, ``"pivot"``) and options, or the object itself.
+
+    Raises:
+        ConfigurationError: unknown name or option, or options with an object.
+    """
     if isinstance(spec, Detector):
         if options:
             raise ConfigurationError(

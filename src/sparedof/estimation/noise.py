@@ -1,0 +1,83 @@
+"""The sensor noise σ̂ on x (px), given or estimated online from the innovations.
+
+With e_k = Δx_k − Ĵ_{k−1} Δθ_k the innovation and c = 1 − K_{k−1}ᵀ Δθ_k, the
+sample s_k = c e_{k−1} − e_k is the second difference of the measurements minus one
+estimate's prediction: its noise is 2 n_{k−1} − n_{k−2} − n_k (variance 6 σ² per
+coordinate), while a model error that persists over two steps (the estimate still
+wrong, the plant's J turning) cancels. σ̂² is the median of |s_k|² / (6 m) over the
+last ``window`` samples, corrected to the mean of a χ²_m (Wilson–Hilferty); below
+``floor_px`` it is taken as 0. Measurements: docs/notes/estimation.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["NoiseEstimate"]
+
+#: Samples needed before the online estimate is anything but 0.
+MIN_SAMPLES = 8
+
+
+class NoiseEstimate:
+    """σ̂² of the sensor noise on x, px² per coordinate.
+
+    Args:
+        m: task coordinates.
+        given_px: the caller's noise standard deviation, px (used as is), or None.
+        online: estimate it from the innovations (only when ``given_px`` is None).
+        window: samples in the median, ≥ 8.
+        floor_px: an online estimate below this is 0, px.
+    """
+
+    def __init__(
+        self, m: int, given_px: float | None, online: bool, window: int, floor_px: float
+    ) -> None:
+        self.given = None if given_px is None else float(given_px) ** 2
+        self.online = bool(online) and given_px is None
+        self._m = m
+        self._floor2 = float(floor_px) ** 2
+        self._samples = [0.0] * int(window)
+        self._filled = 0
+        self._next = 0
+        self._variance: float | None = None  # cached median, None: stale
+        # the previous and current innovation, alternating rows, combined by one product
+        self._pair = np.zeros((2, m))
+        self._weights = (np.array([-1.0, 0.0]), np.array([0.0, -1.0]))  # by current row
+        self._row = 0
+        self._has_previous = False
+        self._diff = np.empty(m)
+
+    def record(self, e: np.ndarray, c: float) -> None:
+        """Add the innovation e (m,), px, with c = 1 − K_{k−1}ᵀ Δθ_k."""
+        row = self._row
+        self._pair[row] = e
+        if self._has_previous:
+            w = self._weights[row]
+            w[1 - row] = c
+            w.dot(self._pair, out=self._diff)  # c e_{k−1} − e_k
+            i = self._next
+            self._samples[i] = float(self._diff.dot(self._diff)) / (6.0 * self._m)
+            self._next = i + 1 if i + 1 < len(self._samples) else 0
+            if self._filled < len(self._samples):
+                self._filled += 1
+            if self._filled < 16 or not i % 8:  # the median is refreshed every 8 samples
+                self._variance = None
+        self._row = 1 - row
+        self._has_previous = True
+
+    def variance(self) -> float:
+        """σ̂², px²: the given value, else the online median (0 below the floor or
+        before 8 samples, and when not estimated)."""
+        if self.given is not None:
+            return self.given
+        if self._variance is None:
+            k = self._filled
+            if k < MIN_SAMPLES:
+                self._variance = 0.0
+            else:
+                srt = sorted(self._samples[:k])
+                med = 0.5 * (srt[(k - 1) // 2] + srt[k // 2])
+                var = med / (1.0 - 2.0 / (9.0 * self._m)) ** 3
+                self._variance = var if var > self._floor2 else 0.0
+        return self._variance
