@@ -18,7 +18,8 @@ import sparedof as sd
 from sparedof.estimation import JacobianEstimator
 from sparedof.features import ImageTarget
 from sparedof.placement import place_stereo
-from sparedof.sim import FeatureSensor, Switchable, TaskSwitch, true_null_space
+from sparedof.sim import FeatureSensor, Switchable, TaskSwitch
+from sparedof.subspace import null_space
 from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture, Probe
 
 here = Path(__file__).resolve().parent.parent
@@ -58,7 +59,7 @@ events = [TaskSwitch(probe_s, "servo"), TaskSwitch(probe_s, "posture")]
 log = sd.Simulation(robot, stack, dt=dt, q0=q0, events=events).run(duration, progress=False)
 
 N = est.redundant_directions
-truth = true_null_space(features.jacobian(log.q[-1]))
+truth = null_space(features.jacobian(log.q[-1]), rtol=1e-6)
 cos = np.linalg.svd(N.T @ truth, compute_uv=False) if N.shape[1] == truth.shape[1] else [0.0]
 print(f"{robot.name}: {n} joints {robot.joint_names}")
 print(

@@ -230,8 +230,8 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
     from sparedof.placement import place_stereo
     from sparedof.resolve import Level, Stack
     from sparedof.robot import Robot
-    from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
-    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
+    from sparedof.sim import FeatureSensor, Simulation, TaskSwitch, TaskTruth
+    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture, Switchable
     from sparedof.tasks.probe import Probe
     from sparedof.trajectories import Circle
 
@@ -284,6 +284,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
     # through the first point by ±sweep (the crossbar turns): level 2 has work to do
     path2 = SweptPath(path, p2 - p1, params["sweep_deg"], params["sweep_period"], hold)
     servos = []
+    truth = []
     for i, (name, gain, p, f, pth) in enumerate(
         (
             (HAND, params["gain"], p1, feats[0], path),
@@ -291,10 +292,12 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         )
     ):
         sensor = FeatureSensor(f, noise_px=params["noise_px"], seed=params["seed"] + i)
+        target = ImageTarget(cams, [p], pth)
+        truth.append(TaskTruth(name, f, target))
         servos.append(
             AdaptiveVisualServo(
                 sensor,
-                ImageTarget(cams, [p], pth),
+                target,
                 estimator(),
                 gain=gain,
                 damping=params["damping"],
@@ -348,6 +351,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         dt=params["dt"],
         q0=q0,
         events=events,
+        truth=truth,
         meta={
             "name": solver,
             "path": np.vstack([ring, ring[:1]]),

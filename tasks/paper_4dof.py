@@ -92,7 +92,7 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import paper_rig
     from sparedof.resolve import Stack
-    from sparedof.sim import FeatureSensor, JointFault, Simulation
+    from sparedof.sim import FeatureSensor, JointFault, Simulation, TaskTruth
     from sparedof.tasks import AdaptiveVisualServo, AlternatingDither, JointLimits, Posture
 
     rig = paper_rig()
@@ -140,6 +140,7 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
             if params["fault_joint"]
             else []
         ),
+        truth=[TaskTruth(SERVO, rig.features, rig.target)],
         meta={"name": name, "path": path, "case": 2 if detect else 1},
     )
     return Run(

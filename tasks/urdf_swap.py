@@ -165,8 +165,8 @@ def build(params: dict[str, Any]) -> Scenario:
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
     from sparedof.placement import place_stereo
     from sparedof.resolve import Level, Stack
-    from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
-    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
+    from sparedof.sim import FeatureSensor, Simulation, TaskSwitch, TaskTruth
+    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture, Switchable
     from sparedof.tasks.probe import Probe
     from sparedof.trajectories import Circle
 
@@ -219,9 +219,10 @@ def build(params: dict[str, Any]) -> Scenario:
         refresh=params["refresh"] or max(5, n // 4),
         min_steps=round(hold / dt) + 50,
     )
+    target = ImageTarget(cams, [p0], path)
     servo = AdaptiveVisualServo(
         FeatureSensor(features, noise_px=params["noise_px"], seed=params["seed"]),
-        ImageTarget(cams, [p0], path),
+        target,
         estimator,
         gain=params["gain"],
         damping=params["damping"],
@@ -258,6 +259,7 @@ def build(params: dict[str, Any]) -> Scenario:
         q0=q0,
         events=[TaskSwitch(hold, SERVO), TaskSwitch(hold, POSTURE)]
         + ([TaskSwitch(hold, "dither")] if params["dither"] > 0 else []),
+        truth=[TaskTruth(SERVO, features, target)],
         meta={
             "name": robot.name,
             "path": np.vstack([ring, ring[:1]]),

@@ -12,14 +12,16 @@ from sparedof.log import Log
 from sparedof.resolve import Stack
 from sparedof.robot import Robot
 from sparedof.sim import (
+    TRUE_NULL_RTOL,
     FeatureSensor,
     JointFault,
     Progress,
     Simulation,
     Switchable,
     TaskSwitch,
-    true_null_space,
+    TaskTruth,
 )
+from sparedof.subspace import null_space
 from sparedof.tasks import Posture
 from sparedof.tasks.base import State
 
@@ -128,11 +130,11 @@ def test_true_null_space_of_the_papers_jacobian() -> None:
     # the true J printed in the paper's §3.1: rank 3, null vector ∝ (0, 2/3, -1, 1)
     from sparedof.estimation.paper import PAPER_JACOBIAN
 
-    N = true_null_space(PAPER_JACOBIAN)
+    N = null_space(PAPER_JACOBIAN, rtol=TRUE_NULL_RTOL)
     assert N.shape == (4, 1)
     ref = np.array([0.0, 2 / 3, -1.0, 1.0])
     assert abs(float(N[:, 0] @ ref)) / np.linalg.norm(ref) == pytest.approx(1.0, abs=1e-12)
-    assert true_null_space(np.eye(3)).shape == (3, 0)
+    assert null_space(np.eye(3), rtol=TRUE_NULL_RTOL).shape == (3, 0)
 
 
 # ----------------------------------------------------------------- sensors (need features)
@@ -193,3 +195,40 @@ def test_live_view_runs_in_real_time(arm4dof: Robot) -> None:
             assert page.status == 200
     finally:
         sim.live.close()
+
+
+# ----------------------------------------------------------------- truth, passed explicitly
+def _servo_sim(rig, truth, seconds=0.33):
+    from sparedof.estimation import JacobianEstimator
+    from sparedof.tasks import AdaptiveVisualServo
+
+    est = JacobianEstimator(100.0 * np.vstack([np.eye(4), np.eye(4)]), detector="gap")
+    servo = AdaptiveVisualServo(FeatureSensor(rig.features), rig.target, est, gain=10.0)
+    sim = Simulation(rig.robot, Stack([servo]), dt=0.033, q0=rig.q0, truth=truth)
+    return sim.run(seconds, progress=False)
+
+
+def test_truth_is_recorded_only_when_given(rig) -> None:
+    log = _servo_sim(rig, [TaskTruth("servo", rig.features, rig.target)])
+    servo = log.tasks["servo"]
+    np.testing.assert_allclose(servo["points_world"][3], rig.features.points_world(log.q[3]))
+    np.testing.assert_allclose(servo["targets_world"][3], rig.target.points(log.t[3]))
+    assert [c["name"] for c in log.meta["cameras"]] == [c.name for c in rig.cameras]
+    final = log.meta["final"]["servo"]
+    truth = null_space(rig.features.jacobian(log.q[-1]), rtol=TRUE_NULL_RTOL)
+    np.testing.assert_allclose(np.abs(np.asarray(final["true_null_space"])), np.abs(truth))
+    assert np.asarray(final["redundant_directions"]).shape[0] == 4
+    # without truth: the controller's own view only (its detected directions), no world
+    bare = _servo_sim(rig, [])
+    assert "points_world" not in bare.tasks["servo"] and "cameras" not in bare.meta
+    assert set(bare.meta["final"]["servo"]) == {"redundant_directions"}
+    np.testing.assert_array_equal(bare.q, log.q)  # truth changes nothing in the run
+
+
+def test_truth_names_a_task_of_the_stack(rig) -> None:
+    with pytest.raises(errors.NameNotFound, match="servo"):
+        _servo_sim(rig, [TaskTruth("camera", rig.features)])
+    with pytest.raises(errors.ConfigurationError, match="two TaskTruth"):
+        _servo_sim(rig, [TaskTruth("servo", rig.features), TaskTruth("servo")])
+    with pytest.raises(errors.ConfigurationError, match="TaskTruth"):
+        _servo_sim(rig, [("servo", rig.features)])

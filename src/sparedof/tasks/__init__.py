@@ -13,6 +13,7 @@ from sparedof.tasks.adaptive_servo import AdaptiveVisualServo
 from sparedof.tasks.base import LinearTask, State, Task
 from sparedof.tasks.joint_limits import JointLimits
 from sparedof.tasks.posture import Posture
+from sparedof.tasks.switchable import Switchable
 
 _LAZY = {
     "ModelVisualServo": "sparedof.tasks.model_servo",
@@ -31,6 +32,7 @@ __all__ = [
     "Posture",
     "Probe",
     "State",
+    "Switchable",
     "Task",
 ]
 

@@ -7,7 +7,9 @@ A task reads a :class:`State` (time and joint encoders, nothing else), and gives
 - ``null_space(state)``: ``None`` for a model task (the stack derives the free
   space from the Jacobian), or the (n, k) orthonormal basis of the joint
   directions the task found it does not need (adaptive tasks; k may be 0);
-- ``metrics()``: what the run log records for the task.
+- ``metrics()``: what the run log records for the task;
+- ``detections``: the task's redundancy-detection events so far, oldest first
+  (``log.Detection``; empty for tasks that detect nothing).
 
 ``observe(state)`` is called once per control step before the others; adaptive
 tasks update their estimator there.
@@ -15,13 +17,14 @@ tasks update their estimator there.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError, check_shape
+from sparedof.log import Detection
 
 
 @dataclass(frozen=True)
@@ -73,12 +76,15 @@ class Task:
         gain: K, 1/s. The stack asks for a task velocity K e.
         weight: relative weight inside a :class:`~sparedof.resolve.Level`.
         damping: λ of the damped least squares, in task units per rad.
+        detections: the redundancy-detection events the task has made, oldest first
+            (an adaptive task appends to it; empty for the others).
     """
 
     name: str
     gain: float
     weight: float
     damping: float
+    detections: Sequence[Detection] = ()
 
     def __init__(
         self, name: str, gain: float = 1.0, weight: float = 1.0, damping: float = 1e-3

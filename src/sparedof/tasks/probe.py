@@ -23,7 +23,7 @@ a single zero row and takes no room at all.
 Two ways to use it (both in ``tasks/panda_cascade.py`` and ``tasks/urdf_swap.py``):
 
 - identification first: ``directions="all"`` for a fixed ``duration`` at the top,
-  with the adaptive tasks switched off (``sim.Switchable``; they keep learning from
+  with the adaptive tasks switched off (``Switchable``; they keep learning from
   the motion). The estimate is then right in every direction when they start;
 - persistent excitation (a *dither*): a never-finishing probe (``threshold`` huge)
   in the lowest level, beside a posture (``resolve.Level([posture, dither])``). It
@@ -102,8 +102,7 @@ class Probe(Task):
                 f"{name}: the estimator has no detector, so it does not record its excitation; "
                 "build it with detector='gap' or 'pivot'"
             )
-        # not ``estimator``: the simulator reads detections from a task's ``estimator``
-        self.source = estimator
+        self.estimator = estimator
         self.amplitude = check_positive(f"{name}: amplitude", amplitude)
         self.frequency = check_positive(f"{name}: frequency", frequency)
         if threshold is None:
@@ -174,7 +173,7 @@ class Probe(Task):
         self._V = self._none
         if self.active and t >= self.start:
             over = self.duration is not None and t >= self.start + self.duration
-            E = self.source.excitation
+            E = self.estimator.excitation
             if self.directions == "all":
                 # every direction: V = I, so only λ_min(E) is needed, and not even that
                 # for a dither (its threshold is never reached)
