@@ -132,6 +132,11 @@ class SweptPath:
         return np.asarray(self.path(t), dtype=float) + turned - d
 
 
+def svd(A: np.ndarray) -> np.ndarray:
+    """Singular values of A, descending."""
+    return np.linalg.svd(A, compute_uv=False)
+
+
 def _trailing(A: np.ndarray, k: int) -> np.ndarray:
     """The k right singular vectors of A with the smallest singular values (n, k)."""
     if k == 0:
@@ -146,12 +151,10 @@ def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
     With dim a = dim b this is the largest principal angle between the two; with
     dim a < dim b it says how far the detected directions are from lying in the truth.
     """
-    if a.shape[1] == 0 or b.shape[1] < a.shape[1]:
-        return float("nan")
-    qa, _ = np.linalg.qr(a)
-    qb, _ = np.linalg.qr(b)
-    s = np.linalg.svd(qa.T @ qb, compute_uv=False)
-    return float(np.degrees(np.arccos(np.clip(s.min(), -1.0, 1.0))))
+    from sparedof.subspace import largest_angle_deg
+
+    angle = largest_angle_deg(a, b) if a.shape[1] <= b.shape[1] else None
+    return float("nan") if angle is None else angle
 
 
 class CascadeRecorder(Task):
@@ -196,6 +199,9 @@ class CascadeRecorder(Task):
         return self._J
 
     def metrics(self) -> dict[str, Any]:
+        from sparedof.sim import TRUE_NULL_RTOL
+        from sparedof.subspace import rank
+
         report = {r.name: r for r in getattr(self.stack, "report", [])}
         given = np.eye(self.n)
         true_rows: list[np.ndarray] = []
@@ -209,13 +215,12 @@ class CascadeRecorder(Task):
                 J = feats.jacobian(self._q)
                 true_rows.append(J)
                 stacked = np.vstack(true_rows)
-                self._out["true_count"][i] = self.n - np.linalg.matrix_rank(stacked)
+                self._out["true_count"][i] = self.n - rank(svd(stacked), TRUE_NULL_RTOL, 0.0)
                 k = Z.shape[1]
                 A = J @ given
-                sv = np.linalg.svd(A, compute_uv=False) if A.size else np.zeros(0)
-                rank = int(np.sum(sv > 1e-6 * sv[0])) if sv.size and sv[0] > 0 else 0
+                r = rank(svd(A), TRUE_NULL_RTOL, 0.0) if A.size else 0
                 # the true null within the space given, at least as large as the detection
-                t = max(k, given.shape[1] - rank)
+                t = max(k, given.shape[1] - r)
                 truth = given @ _trailing(A, t) if k and given.shape[1] else Z[:, :0]
                 self._out["angle"][i] = angle_deg(Z, truth)
             else:

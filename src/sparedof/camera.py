@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
+from sparedof.checks import readonly
 from sparedof.errors import (
     ConfigurationError,
     NotVisibleError,
@@ -135,8 +136,8 @@ class PinholeCamera:
         else:
             R, t = _pose("world_T_camera", world_T_camera)
         self._R, self._t = R, t  # world_T_camera of a fixed camera
-        self._R.flags.writeable = False
-        self._t.flags.writeable = False
+        readonly(self._R)
+        readonly(self._t)
         self.robot: Robot | None = None
         self.frame: str | None = None
         self._fid = -1
@@ -231,8 +232,8 @@ class PinholeCamera:
         )
         if frame_T_camera is not None:
             cam._Rfc, cam._tfc = _pose("frame_T_camera", frame_T_camera)
-        cam._Rfc.flags.writeable = False
-        cam._tfc.flags.writeable = False
+        readonly(cam._Rfc)
+        readonly(cam._tfc)
         cam.robot, cam.frame, cam._fid = robot, frame, fid
         return cam
 

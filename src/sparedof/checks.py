@@ -15,7 +15,7 @@ import numpy as np
 
 from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError
 
-__all__ = ["as_array", "as_vector", "positive", "readonly"]
+__all__ = ["as_array", "as_vector", "non_negative", "positive", "readonly"]
 
 
 def readonly(a: np.ndarray) -> np.ndarray:
@@ -84,3 +84,14 @@ def positive(name: str, value: Any, *, integer: bool = False) -> Any:
     if not (math.isfinite(x) and x > 0) or (integer and x != int(x)):
         raise ConfigurationError(f"{name} must be {kind}, got {value!r}")
     return int(x) if integer else x
+
+
+def non_negative(name: str, value: Any) -> float:
+    """``value`` as a finite float >= 0, else ConfigurationError (see :func:`positive`)."""
+    real = isinstance(value, (int, float, np.integer, np.floating))
+    if real and not isinstance(value, (bool, np.bool_)) and value == 0:
+        return 0.0
+    try:
+        return float(positive(name, value))
+    except ConfigurationError:
+        raise ConfigurationError(f"{name} must be a finite number >= 0, got {value!r}") from None

@@ -21,8 +21,10 @@ from typing import Any
 import numpy as np
 
 from sparedof.camera import MIN_DEPTH, PinholeCamera, StereoRig, _FixedProjector
+from sparedof.checks import readonly
 from sparedof.errors import ConfigurationError, NotVisibleError, ShapeError, check_finite
 from sparedof.robot import Robot
+from sparedof.subspace import null_space
 from sparedof.trajectories import Circle, Path
 
 __all__ = ["FramePoints", "ImageFeatures", "ImageTarget", "PaperRig", "paper_rig"]
@@ -65,7 +67,7 @@ class FramePoints:
                 names, ids = names * len(off), ids * len(off)
             elif len(off) != len(names):
                 raise ShapeError("offsets", f"({len(names)}, 3): one per frame", off.shape)
-        off.flags.writeable = False
+        readonly(off)
         self.robot = robot
         self.frames: list[str] = names
         self.offsets: np.ndarray = off
@@ -290,7 +292,7 @@ class ImageTarget:
         start = np.array(path(0.0), dtype=float)
         if start.shape != (3,):
             raise ShapeError("path(0)", "(3,)", start.shape)
-        P0.flags.writeable = False
+        readonly(P0)
         self.cameras = tuple(cams)
         self.points0_world = P0
         self.path = path
@@ -370,12 +372,9 @@ class PaperRig:
     def true_null_space(self, q: Any = None, rtol: float = 1e-8) -> np.ndarray:
         """Orthonormal null space (4, k) of the true feature Jacobian at ``q`` (default q0).
 
-        Singular values below ``rtol`` times the largest count as zero.
+        Singular values at or below ``rtol`` times the largest count as zero.
         """
-        J = self.features.jacobian(self.q0 if q is None else q)
-        _, s, Vt = np.linalg.svd(J)
-        rank = int(np.sum(s > rtol * s[0]))
-        return Vt[rank:].T.copy()
+        return null_space(self.features.jacobian(self.q0 if q is None else q), rtol=rtol)
 
 
 # The paper's set-up (ERRATA.md's prototype, verified in tests/test_features.py).
@@ -402,7 +401,7 @@ def paper_rig(dt: float | None = None) -> PaperRig:
     points = FramePoints(robot, ["point1", "point2"])
     features = ImageFeatures(cameras, points)
     q0 = np.array(PAPER_Q0)
-    q0.flags.writeable = False
+    readonly(q0)
     tip0 = robot.frame_position(q0, "tool")
     # the circle runs through the start tip, its centre 0.05 m towards -y
     path = Circle(tip0 - np.array([0.0, 0.05, 0.0]), 0.1, 5.0, 10, normal=(1.0, 0.0, 0.0))

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.log import Log
+from sparedof.subspace import largest_angle_deg
 
 __all__ = [
     "format_table",
@@ -45,25 +46,12 @@ __all__ = [
 
 
 def principal_angle_deg(a: np.ndarray, b: np.ndarray) -> float | None:
-    """Largest principal angle between span(a) and span(b), degrees.
+    """Largest principal angle between span(a) and span(b), degrees in [0, 90].
 
-    Args:
-        a: (n, k) basis (orthonormalised here).
-        b: (n, l) basis.
-
-    Returns:
-        The angle in [0, 90]. When the dimensions differ it is the largest of the
-        min(k, l) principal angles: how far the smaller subspace is from lying inside
-        the larger one (0: contained). None if either is empty.
+    :func:`sparedof.subspace.largest_angle_deg`: with different dimensions, how far the
+    smaller span is from lying inside the larger (0: contained); None if either is empty.
     """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    if a.ndim != 2 or b.ndim != 2 or a.shape[1] == 0 or b.shape[1] == 0:
-        return None
-    qa, _ = np.linalg.qr(a)
-    qb, _ = np.linalg.qr(b)
-    s = np.linalg.svd(qa.T @ qb, compute_uv=False)
-    return float(np.degrees(np.arccos(np.clip(s.min(), -1.0, 1.0))))
+    return largest_angle_deg(a, b)
 
 
 def rms_after(t: np.ndarray, e: np.ndarray, after_s: float) -> float | None:

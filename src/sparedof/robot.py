@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sparedof.checks import as_vector, readonly
 from sparedof.errors import (
     ConfigurationError,
     FrameNotFound,
@@ -36,9 +37,7 @@ from sparedof.errors import (
     ModelError,
     ModelFileNotFound,
     RobotNotFound,
-    ShapeError,
     UnsupportedJointError,
-    check_finite,
 )
 
 if TYPE_CHECKING:  # pinocchio is imported lazily, inside the functions that need it
@@ -155,27 +154,6 @@ def _joint_kind(shortname: str, nq: int, nv: int) -> str | None:
     return None
 
 
-def _as_vector(name: str, value: Any, n: int) -> np.ndarray:
-    """``value`` as a finite float vector of length ``n`` (not copied if it is one)."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
-        # the hot path: a plain-float sum tells finite (it overflows, silently, only
-        # for values near 1e308; the full check below then decides)
-        if math.isfinite(sum(value.tolist())):
-            return value
-        check_finite(name, value)
-        return value
-    a = np.asarray(value, dtype=float)
-    if a.shape != (n,):
-        raise ShapeError(name, f"({n},)", a.shape)
-    check_finite(name, a)
-    return a
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.flags.writeable = False
-    return a
-
-
 class Robot:
     """A kinematic chain of 1-DoF joints, owned as Pinocchio model/data.
 
@@ -261,11 +239,11 @@ class Robot:
         q_min[q_min < -1e10] = -np.inf
         q_max[q_max > 1e10] = np.inf
         v_max[v_max > 1e10] = np.inf
-        self.q_min = _readonly(q_min)
-        self.q_max = _readonly(q_max)
-        self.v_max = _readonly(v_max)
+        self.q_min = readonly(q_min)
+        self.q_max = readonly(q_max)
+        self.v_max = readonly(v_max)
         neutral = self.from_pinocchio(pin.neutral(m))
-        self.q_neutral = _readonly(np.clip(neutral, q_min, q_max))
+        self.q_neutral = readonly(np.clip(neutral, q_min, q_max))
 
         # A private Data for the cached kinematics, so that a user working on
         # ``robot.data`` can never invalidate our cache behind our back.
@@ -521,7 +499,7 @@ class Robot:
         Raises:
             ShapeError: wrong length. NonFiniteError: NaN or inf.
         """
-        return _as_vector("q", q, self.nv)
+        return as_vector("q", q, self.nv)
 
     def to_pinocchio(self, q: Any) -> np.ndarray:
         """Pinocchio's configuration (length ``model.nq``) for joint coordinates ``q``."""
@@ -544,7 +522,7 @@ class Robot:
 
     def from_pinocchio(self, q_pin: Any) -> np.ndarray:
         """Joint coordinates ``q`` (length ``nv``) of a Pinocchio configuration."""
-        qp = _as_vector("q_pin", q_pin, self.model.nq)
+        qp = as_vector("q_pin", q_pin, self.model.nq)
         if self._simple:
             return qp
         out = np.empty(self.nv)
@@ -656,7 +634,7 @@ class Robot:
             offset: (3,) the point in the frame's coordinates, m (default: its origin).
         """
         fid = self.frame_id(frame)
-        off = None if offset is None else _as_vector("offset", offset, 3)
+        off = None if offset is None else as_vector("offset", offset, 3)
         return self._point(self.check_q(q), fid, off)
 
     def frame_jacobian(self, q: Any, frame: str | int) -> np.ndarray:
@@ -677,7 +655,7 @@ class Robot:
             offset: (3,) the point in the frame's coordinates, m (default: its origin).
         """
         fid = self.frame_id(frame)
-        off = None if offset is None else _as_vector("offset", offset, 3)
+        off = None if offset is None else as_vector("offset", offset, 3)
         return self._point_jacobian(self.check_q(q), fid, off)
 
     def clip(self, q: Any) -> np.ndarray:

@@ -1,6 +1,6 @@
 """Target paths in 3-D: a circle (the paper's task) and any parametric curve.
 
-Ground floor: numpy and :mod:`sparedof.errors` only. A path is callable,
+Ground floor: numpy, :mod:`sparedof.errors` and :mod:`sparedof.checks` only. A path is callable,
 ``path(t) -> (3,)`` in m, and holds still outside ``[0, duration]``.
 """
 
@@ -12,28 +12,14 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.checks import as_vector, positive, readonly
 from sparedof.errors import ConfigurationError, ShapeError, check_finite
 
 __all__ = ["Circle", "ParametricPath", "Path"]
 
 
 def _vec3(name: str, value: Any) -> np.ndarray:
-    a = np.array(value, dtype=float)
-    if a.shape != (3,):
-        raise ShapeError(name, "(3,)", a.shape)
-    check_finite(name, a)
-    a.flags.writeable = False
-    return a
-
-
-def _positive(name: str, value: Any) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ConfigurationError(f"{name} must be a number > 0, got {value!r}") from None
-    if not (math.isfinite(x) and x > 0):
-        raise ConfigurationError(f"{name} must be finite and > 0, got {value!r}")
-    return x
+    return readonly(np.array(as_vector(name, value, 3)))
 
 
 def _time(t: Any) -> float:
@@ -104,9 +90,9 @@ class Circle(Path):
         start_angle: float = 0.0,
     ) -> None:
         self.center = _vec3("center", center)
-        self.diameter = _positive("diameter", diameter)
-        self.period = _positive("period", period)
-        self.cycles = _positive("cycles", cycles)
+        self.diameter = positive("diameter", diameter)
+        self.period = positive("period", period)
+        self.cycles = positive("cycles", cycles)
         n = np.array(_vec3("normal", normal))
         norm = float(np.linalg.norm(n))
         if norm < 1e-12:
@@ -124,7 +110,7 @@ class Circle(Path):
         self.e1 = e1
         self.e2 = e2
         for a in (self.normal, self.e1, self.e2):
-            a.flags.writeable = False
+            readonly(a)
         self.radius = self.diameter / 2.0
         self.duration = self.period * self.cycles
         self._omega = 2.0 * math.pi / self.period
@@ -177,7 +163,7 @@ class ParametricPath(Path):
         if not callable(fn):
             raise ConfigurationError(f"fn must be callable, got {type(fn).__name__}")
         self.fn = fn
-        self.duration = _positive("duration", duration)
+        self.duration = positive("duration", duration)
         _vec3("fn(0)", fn(0.0))  # fail early on a curve of the wrong shape
 
     def position(self, t: float) -> np.ndarray:

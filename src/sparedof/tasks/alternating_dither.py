@@ -16,7 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.tasks.base import State, Task, check_positive
+from sparedof.checks import non_negative, positive, readonly
+from sparedof.tasks.base import State, Task
 
 
 class AlternatingDither(Task):
@@ -35,10 +36,8 @@ class AlternatingDither(Task):
     def __init__(self, task: Task, amplitude: float, dt: float) -> None:
         super().__init__(task.name, task.gain, task.weight, task.damping)
         self.inner = task
-        self.amplitude = check_positive(
-            f"{task.name}: dither amplitude", amplitude, allow_zero=True
-        )
-        self.dt = check_positive(f"{task.name}: dither dt", dt)
+        self.amplitude = non_negative(f"{task.name}: dither amplitude", amplitude)
+        self.dt = positive(f"{task.name}: dither dt", dt)
 
     @property
     def size(self) -> int | None:
@@ -52,11 +51,12 @@ class AlternatingDither(Task):
         self.inner.observe(state)
 
     def error(self, state: State) -> np.ndarray:
+        """The inner task's error plus ±amplitude/K (+ on odd steps), read-only."""
         e = self.inner.error(state)
         if self.amplitude == 0.0 or self.gain == 0.0:
             return e
         sign = 1.0 if round(state.t / self.dt) % 2 else -1.0
-        return e + sign * self.amplitude / self.gain
+        return readonly(e + sign * self.amplitude / self.gain)
 
     def jacobian(self, state: State) -> np.ndarray:
         return self.inner.jacobian(state)

@@ -23,7 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError, check_shape
+from sparedof import checks
+from sparedof.checks import non_negative, positive, readonly
+from sparedof.errors import ShapeError, check_shape
 from sparedof.log import Detection
 
 
@@ -41,31 +43,20 @@ class State:
 
 
 def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
-    """Return ``float(value)``; raise ConfigurationError unless it is > 0 (or >= 0)."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} must be a number, got {value!r}") from exc
-    ok = (x >= 0.0 if allow_zero else x > 0.0) and np.isfinite(x)
-    if not ok:
-        bound = ">= 0" if allow_zero else "> 0"
-        raise ConfigurationError(f"{name} must be finite and {bound}, got {value!r}")
-    return x
+    """Deprecated alias of :func:`sparedof.checks.positive` (``non_negative`` if ``allow_zero``).
+
+    Kept for task modules that still import it from here; new code imports
+    ``sparedof.checks``.
+    """
+    return non_negative(name, value) if allow_zero else float(positive(name, value))
 
 
 def as_vector(name: str, value: Any, n: int | None = None) -> np.ndarray:
-    """A finite float vector (a fresh copy); ShapeError / NonFiniteError otherwise."""
-    a = np.array(value, dtype=float)
-    check_shape(name, a, (n,))
-    if not np.all(np.isfinite(a)):
-        raise NonFiniteError(f"{name} holds non-finite values: {a.tolist()}")
-    return a
+    """Deprecated: a fresh copy of :func:`sparedof.checks.as_vector`."""
+    return np.array(checks.as_vector(name, value, n))
 
 
-def read_only(a: np.ndarray) -> np.ndarray:
-    """Mark ``a`` read-only and return it."""
-    a.flags.writeable = False
-    return a
+read_only = readonly  # deprecated alias of sparedof.checks.readonly
 
 
 class Task:
@@ -90,9 +81,9 @@ class Task:
         self, name: str, gain: float = 1.0, weight: float = 1.0, damping: float = 1e-3
     ) -> None:
         self.name = str(name)
-        self.gain = check_positive(f"{name}: gain", gain, allow_zero=True)
-        self.weight = check_positive(f"{name}: weight", weight)
-        self.damping = check_positive(f"{name}: damping", damping, allow_zero=True)
+        self.gain = non_negative(f"{name}: gain", gain)
+        self.weight = float(positive(f"{name}: weight", weight))
+        self.damping = non_negative(f"{name}: damping", damping)
 
     @property
     def size(self) -> int | None:
@@ -165,21 +156,21 @@ class LinearTask(Task):
         else:
             J = np.array(jacobian, dtype=float)
             check_shape(f"{name}: jacobian", J, (None, None))
-            self._J = read_only(J)
+            self._J = readonly(J)
             m = J.shape[0]
         if error is None:
             self._e: ArrayOrFn | None = None
         elif callable(error):
             self._e = error
         else:
-            self._e = read_only(as_vector(f"{name}: error", error, m))
+            self._e = readonly(np.array(checks.as_vector(f"{name}: error", error, m)))
             m = self._e.shape[0]
         if null_space is None or callable(null_space):
             self._N: ArrayOrFn | None = null_space
         else:
             N = np.array(null_space, dtype=float)
             check_shape(f"{name}: null_space", N, (None, None))
-            self._N = read_only(N)
+            self._N = readonly(N)
         self._m = m
 
     @property

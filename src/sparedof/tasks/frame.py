@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.checks import readonly
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.tasks.base import State, Task
 
@@ -101,8 +102,9 @@ class FrameTask(Task):
                 raise ConfigurationError(f"{self.name}: mask selects no row")
         self._rows = np.flatnonzero(sel)
         self._full = bool(sel.all())
-        self._e6 = np.zeros(rows)
-        self._J = np.zeros((self._rows.size, robot.nv))
+        self._e6 = readonly(np.zeros(rows))
+        self._e = readonly(np.zeros(self._rows.size))
+        self._J = readonly(np.zeros((self._rows.size, robot.nv)))
         self._key: tuple[float, bytes] | None = None
         self._state: State | None = None
         # a private Pinocchio Data: the task's kinematics never disturb the robot's cache
@@ -134,14 +136,17 @@ class FrameTask(Task):
             self._model, self._data, q_pin, self.frame_id, pin.LOCAL_WORLD_ALIGNED
         )
         M = self._data.oMf[self.frame_id]
-        e = self._e6
         if self.mode == "position":
-            e[:] = self._p - M.translation
+            e = self._p - M.translation
             J = J[:3]
         else:
+            e = np.empty(6)
             e[:3] = self._p - M.translation
             e[3:] = pin.log3(self._R @ M.rotation.T)
-        self._J = J if self._full else J[self._rows]
+        # fresh arrays each step, read-only: what error() and jacobian() hand out stays as it was
+        self._e6 = readonly(e)
+        self._e = self._e6 if self._full else readonly(e[self._rows])
+        self._J = readonly(J if self._full else J[self._rows])
         self._key = key
         self._state = state
 
@@ -149,14 +154,15 @@ class FrameTask(Task):
         self._update(state)
 
     def error(self, state: State) -> np.ndarray:
-        """p* − p (m), and for a pose log₃(R* Rᵀ) (rad), on the selected rows."""
+        """p* − p (m), and for a pose log₃(R* Rᵀ) (rad), on the selected rows; read-only."""
         self._update(state)
-        return self._e6 if self._full else self._e6[self._rows]
+        return self._e
 
     def jacobian(self, state: State) -> np.ndarray:
-        """World-aligned frame Jacobian rows, (size, n), m/rad and rad/rad."""
+        """World-aligned frame Jacobian rows, (size, n), m/rad and rad/rad; read-only."""
         self._update(state)
         return self._J
 
     def metrics(self) -> dict[str, Any]:
-        return {"error": self._e6[self._rows].copy()}
+        """``error``: the last error, (size,), m and rad."""
+        return {"error": self._e}

@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.checks import as_vector, readonly
 from sparedof.errors import ShapeError
-from sparedof.tasks.base import State, Task, as_vector
+from sparedof.tasks.base import State, Task
 
 
 class ModelVisualServo(Task):
@@ -44,11 +45,11 @@ class ModelVisualServo(Task):
         if callable(target):
             self._target: Callable[[float], Any] = target
         else:
-            x_d = as_vector(f"{name}: target", target, self.m)
+            x_d = readonly(np.array(as_vector(f"{name}: target", target, self.m)))
             self._target = lambda t: x_d
-        self._x = np.zeros(self.m)
-        self._x_d = np.zeros(self.m)
-        self._e = np.zeros(self.m)
+        self._x = readonly(np.zeros(self.m))
+        self._x_d = readonly(np.zeros(self.m))
+        self._e = readonly(np.zeros(self.m))
         self._key: tuple[float, bytes] | None = None
 
     @property
@@ -63,17 +64,17 @@ class ModelVisualServo(Task):
         key = (float(state.t), np.asarray(state.q).tobytes())
         if key == self._key:
             return
-        x = np.asarray(self.features.value(state.q), dtype=float)
-        x_d = np.asarray(self._target(state.t), dtype=float)
+        x = np.array(self.features.value(state.q), dtype=float)
+        x_d = np.array(self._target(state.t), dtype=float)
         if x_d.shape != (self.m,):
             raise ShapeError(f"{self.name}: target(t)", f"({self.m},)", x_d.shape)
-        self._x[:] = x
-        self._x_d[:] = x_d
-        np.subtract(x_d, x, out=self._e)
+        # fresh read-only arrays each step: what error() handed out stays as it was
+        self._x, self._x_d = readonly(x), readonly(x_d)
+        self._e = readonly(x_d - x)
         self._key = key
 
     def error(self, state: State) -> np.ndarray:
-        """x_d(t) − x(q), px."""
+        """x_d(t) − x(q), (m,) px, read-only."""
         self._update(state)
         return self._e
 
@@ -82,5 +83,5 @@ class ModelVisualServo(Task):
         return np.asarray(self.features.jacobian(state.q), dtype=float)
 
     def metrics(self) -> dict[str, Any]:
-        """x, x_d and error, px."""
-        return {"x": self._x.copy(), "x_d": self._x_d.copy(), "error": self._e.copy()}
+        """x, x_d and error of the last step, (m,) px each."""
+        return {"x": self._x, "x_d": self._x_d, "error": self._e}

@@ -11,8 +11,9 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.checks import as_vector, readonly
 from sparedof.errors import ConfigurationError, JointNotFound, ShapeError
-from sparedof.tasks.base import State, Task, as_vector, read_only
+from sparedof.tasks.base import State, Task
 
 
 class Posture(Task):
@@ -69,7 +70,7 @@ class Posture(Task):
             idx = [resolve(k) for k in targets]
             values = as_vector(f"{name}: targets", [float(v) for v in targets.values()])
         else:
-            full = as_vector(f"{name}: targets", targets, n)
+            full = np.array(as_vector(f"{name}: targets", targets, n))
             if joints is not None and mask is not None:
                 raise ConfigurationError(f"{name}: give joints or mask, not both")
             if mask is not None:
@@ -89,11 +90,11 @@ class Posture(Task):
         self.n = n
         self.indices: tuple[int, ...] = tuple(idx)
         self.joint_names = tuple(names[i] for i in idx)
-        self.target = read_only(values)
+        self.target = readonly(np.array(values))
         S = np.zeros((len(idx), n))
         S[np.arange(len(idx)), idx] = 1.0
-        self._S = read_only(S)
-        self._e = np.zeros(len(idx))
+        self._S = readonly(S)
+        self._e = readonly(np.zeros(len(idx)))
         self._idx = np.array(idx, dtype=np.intp)
         self._all = idx == list(range(n))
 
@@ -107,15 +108,12 @@ class Posture(Task):
         return self.indices
 
     def error(self, state: State) -> np.ndarray:
-        """θ* − θ on the selected joints, rad | m."""
+        """θ* − θ on the selected joints, rad | m: a new read-only array each call."""
         q = state.q
         if q.shape != (self.n,):
             raise ShapeError(f"{self.name}: state.q", f"({self.n},)", q.shape)
-        e = self._e
-        if self._all:
-            np.subtract(self.target, q, out=e)
-        else:
-            np.subtract(self.target, q[self._idx], out=e)
+        e = self.target - (q if self._all else q[self._idx])
+        self._e = readonly(e)
         return e
 
     def jacobian(self, state: State) -> np.ndarray:
@@ -127,4 +125,5 @@ class Posture(Task):
         return float(sum((q[i] - t) ** 2 for i, t in zip(self.indices, self.target, strict=True)))
 
     def metrics(self) -> dict[str, Any]:
-        return {"error": self._e.copy(), "cost": float(self._e @ self._e)}
+        """``error``: the last error (rad | m); ``cost``: its Q = ‖e‖², rad²."""
+        return {"error": self._e, "cost": float(self._e @ self._e)}

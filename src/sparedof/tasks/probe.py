@@ -46,8 +46,9 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.checks import non_negative, positive, readonly
 from sparedof.errors import ConfigurationError
-from sparedof.tasks.base import State, Task, check_positive
+from sparedof.tasks.base import State, Task
 
 _NEVER = 1e12  # a dither's threshold: never reached, so a dither never finishes
 
@@ -103,28 +104,27 @@ class Probe(Task):
                 "build it with detector='gap' or 'pivot'"
             )
         self.estimator = estimator
-        self.amplitude = check_positive(f"{name}: amplitude", amplitude)
-        self.frequency = check_positive(f"{name}: frequency", frequency)
+        self.amplitude = positive(f"{name}: amplitude", amplitude)
+        self.frequency = positive(f"{name}: frequency", frequency)
         if threshold is None:
             threshold = 2.5 * float(getattr(estimator.detector, "min_excitation", 2.0))
-        self.threshold = check_positive(f"{name}: threshold", threshold)
-        self.duration = None if duration is None else check_positive(f"{name}: duration", duration)
+        self.threshold = positive(f"{name}: threshold", threshold)
+        self.duration = None if duration is None else positive(f"{name}: duration", duration)
         if directions not in ("unexcited", "all"):
             raise ConfigurationError(
                 f"{name}: directions must be 'unexcited' or 'all', got {directions!r}"
             )
         self.directions = directions
-        self.start = check_positive(f"{name}: start", start, allow_zero=True)
+        self.start = non_negative(f"{name}: start", start)
         n = int(np.shape(estimator.J)[1])
         self.n = n
         rng = np.random.default_rng(seed)
         self._phase = rng.uniform(0.0, 2.0 * math.pi, n)
         self._omega = 2.0 * math.pi * self.frequency * (1.0 + np.arange(n) / max(1, n - 1))
-        self._none = np.zeros((n, 0))
-        self._all = np.eye(n)
-        self._all.flags.writeable = False
-        self._zero_row = np.zeros((1, n))
-        self._zero = np.zeros(1)
+        self._none = readonly(np.zeros((n, 0)))
+        self._all = readonly(np.eye(n))
+        self._zero_row = readonly(np.zeros((1, n)))
+        self._zero = readonly(np.zeros(1))
         self._V = self._none
         self._J = self._zero_row
         self._e = self._zero
@@ -200,17 +200,17 @@ class Probe(Task):
         s = self.amplitude * np.sin(self._omega * t + self._phase)
         if self._V is self._all:
             self._J = self._all
-            self._e = s  # gain 1: K e is the probe velocity
+            self._e = readonly(s)  # gain 1: K e is the probe velocity
         else:
-            self._J = self._V.T.copy()
-            self._e = self._V.T @ s  # gain 1: K e is the probe velocity in span(V)
+            self._J = readonly(self._V.T.copy())
+            self._e = readonly(self._V.T @ s)  # gain 1: K e is the probe velocity in span(V)
 
     def error(self, state: State) -> np.ndarray:
-        """Vᵀ a s(t), rad/s (one entry per probed direction; a single 0 when done)."""
+        """Vᵀ a s(t), rad/s (one entry per probed direction; a single 0 when done); read-only."""
         return self._e
 
     def jacobian(self, state: State) -> np.ndarray:
-        """Vᵀ, (u, n); a zero row when there is nothing left to probe."""
+        """Vᵀ, (u, n); a zero row when there is nothing left to probe; read-only."""
         return self._J
 
     def metrics(self) -> dict[str, Any]:
