@@ -1,4 +1,4 @@
-"""The ``sparedof`` command line: ``paper``, ``run``, ``play`` and ``bench``.
+"""The ``sparedof`` command line: ``paper``, ``run``, ``play``, ``sweep`` and ``bench``.
 
 Each sub-command imports what it needs only when it runs, so ``sparedof --help``
 is instant.
@@ -42,6 +42,10 @@ def _build_parser() -> argparse.ArgumentParser:
     play.add_argument("run", help="a saved run (.npz)")
     play.add_argument("--html", default=None, help="write a standalone page instead of serving")
     play.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
+
+    from sparedof.sweep.command import add_arguments as sweep_arguments
+
+    sweep_arguments(sub.add_parser("sweep", help="run a scenario over a grid and seeds (Dask)"))
 
     bench = sub.add_parser("bench", help="run the benchmark harness")
     bench.add_argument("names", nargs="*", help="benchmarks to run (default: all)")

@@ -155,6 +155,13 @@ def cmd_play(args: argparse.Namespace) -> int:
     return play_command(args)
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``sparedof sweep FILE --grid k=v1,v2 ... --out DIR``: see sparedof.sweep."""
+    from sparedof.sweep.command import sweep_command
+
+    return sweep_command(args)
+
+
 def _repo_root() -> Path:
     for p in Path(__file__).resolve().parents:
         if (p / "benchmarks" / "harness.py").is_file():
