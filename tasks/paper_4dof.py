@@ -106,7 +106,7 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
     from sparedof.features import paper_rig
     from sparedof.resolve import Stack
     from sparedof.sensing import make_sensor
-    from sparedof.sim import JointFault, Simulation
+    from sparedof.sim import JointFault, Simulation, TaskTruth
     from sparedof.tasks import AdaptiveVisualServo, AlternatingDither, JointLimits, Posture
 
     rig = paper_rig()
@@ -151,6 +151,7 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
             if params["fault_joint"]
             else []
         ),
+        truth=[TaskTruth(SERVO, rig.features, rig.target)],
         meta={"name": name, "path": path, "case": 2 if detect else 1},
     )
     return Run(
