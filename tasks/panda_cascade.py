@@ -82,7 +82,7 @@ PARAMETERS: dict[str, Any] = {
     "period": 5.0,  # s per turn
     "noise_px": 0.0,  # px, camera noise (std)
     "seed": 0,
-    "feedforward": False,  # feed the targets' image velocity forward (off: the settings here were tuned without)
+    "feedforward": False,  # feed the targets' image velocity forward (tuned without)
 }
 
 CHOICES = {"solver": ("pinv", "qp", "both")}

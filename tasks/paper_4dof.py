@@ -82,6 +82,7 @@ PARAMETERS: dict[str, Any] = {
     "fault_mode": "lock",  # "lock" (braked) or "free" (unpowered, at rest)
     "feedforward": False,  # feed the target's image velocity forward (the paper: no, eq. 3)
     "outlier_gate": True,  # reject feature points the prediction cannot explain
+    "estimator_noise_px": 0.0,  # px, the feature noise the estimator is told (0: estimated online)
     **SENSOR_PARAMETERS,
     **FAULT_PARAMETERS,
 }
@@ -120,6 +121,7 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         P0=np.eye(n),
         covariance=params["covariance"],
         detector=params["detector"] if detect else None,
+        noise_px=params["estimator_noise_px"] or None,
         **options,
     )
     servo = AdaptiveVisualServo(

@@ -258,12 +258,17 @@ class JacobianEstimator:
         self._link()
 
     # ---------------------------------------------------------------- update
-    def update(self, dtheta: Any, dx: Any) -> bool:
+    def update(self, dtheta: Any, dx: Any, rows: Any = None) -> bool:
         """One step of eq. (4) and of the covariance update (and the detector).
 
         Args:
             dtheta: (n,) joint displacement over the step, rad | m.
             dx: (m,) sensor change over the step, task units (e.g. px).
+            rows: None (every row has data), or (m,) bool: the rows of Δx with data
+                at both ends (missing features, rejected outliers). The others may be
+                NaN: their innovation is taken as 0, so their rows of Ĵ stay as they
+                are and they give the noise estimate no sample (docs/notes/trackers.md).
+                P is shared by the rows and takes the step (it depends on Δθ only).
 
         Returns:
             True if the update was applied, False if skipped by the dead zone or
@@ -273,12 +278,17 @@ class JacobianEstimator:
             ShapeError: wrong shape. NonFiniteError: NaN/inf, or values whose
             squares overflow. The state is unchanged in every case.
         """
+        mask = None if rows is None else self._rows(rows)
+        if mask is not None:
+            if not mask.any():
+                return False
+            dx = np.where(mask, np.asarray(dx, dtype=float), 0.0)
         h, y, hh = self._checked(dtheta, dx)
-        step = self._steps_in.accept(h, y, hh)
+        step = self._steps_in.accept(h, y, hh, mask)
         if step is None:
             return False
         h, y, hh = step
-        self._learn(h, y)
+        self._learn(h, y, self._steps_in.rows)
         self._count += 1
         self._J_read = self._sv_read = None
         self._detect(h, hh)
@@ -297,8 +307,16 @@ class JacobianEstimator:
             )
         return h, y, hh
 
-    def _learn(self, h: np.ndarray, y: np.ndarray) -> None:
-        """Eq. (5) then eq. (4) for the update (h = Δθ rad, y = Δx), with C and σ̂."""
+    def _rows(self, rows: Any) -> np.ndarray | None:
+        """The row mask as (m,) bool (None when every row is there)."""
+        mask = np.asarray(rows, dtype=bool)
+        if mask.shape != (self._m,):
+            raise ShapeError("rows", f"({self._m},) bool", mask.shape)
+        return None if mask.all() else mask
+
+    def _learn(self, h: np.ndarray, y: np.ndarray, mask: np.ndarray | None = None) -> None:
+        """Eq. (5) then eq. (4) for the update (h = Δθ rad, y = Δx), with C and σ̂;
+        rows outside ``mask`` get a zero innovation."""
         K = self._covariance.gain  # K_{k−1} until the covariance form rewrites it
         online = self._noise.online
         if online:
@@ -308,13 +326,15 @@ class JacobianEstimator:
         self._stacked.dot(h, out=v)  # [Ĵ Δθ; D Δθ]
         e = self._e
         np.subtract(y, e, out=e)  # the innovation e = Δx − Ĵ Δθ
+        if mask is not None:
+            e[~mask] = 0.0  # no data: no evidence either way
         if self._error is not None:
             self._error.left_factor(h, K, self._g)  # D Δθ → g
         # Ĵ ← Ĵ + e Kᵀ (eq. 4) and D ← D + g Kᵀ, as one (m+n, 1)·(1, n) product
         self._v_column.dot(self._K_row, out=self._dstacked)
         np.add(self._stacked, self._dstacked, out=self._stacked)
         if online:
-            self._noise.record(e, c)
+            self._noise.record(e, c, mask)
 
     def _pivot_bound(self) -> float:
         """The clamp of the pivots for this update, rad⁻²: ``d_max`` and, under sensor

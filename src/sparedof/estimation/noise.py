@@ -47,17 +47,30 @@ class NoiseEstimate:
         self._row = 0
         self._has_previous = False
         self._diff = np.empty(m)
+        self._masks: list[np.ndarray | None] = [None, None]  # rows with data, by pair row
 
-    def record(self, e: np.ndarray, c: float) -> None:
-        """Add the innovation e (m,), px, with c = 1 − K_{k−1}ᵀ Δθ_k."""
+    def record(self, e: np.ndarray, c: float, rows: np.ndarray | None = None) -> None:
+        """Add the innovation e (m,), px, with c = 1 − K_{k−1}ᵀ Δθ_k; ``rows``: the rows
+        with data (None: all). A sample is taken over the rows with data in both
+        innovations, per row (no sample when none has)."""
         row = self._row
         self._pair[row] = e
+        self._masks[row] = rows
         if self._has_previous:
             w = self._weights[row]
             w[1 - row] = c
             w.dot(self._pair, out=self._diff)  # c e_{k−1} − e_k
             i = self._next
-            self._samples[i] = float(self._diff.dot(self._diff)) / (6.0 * self._m)
+            both = _both(rows, self._masks[1 - row])
+            if both is None:
+                self._samples[i] = float(self._diff.dot(self._diff)) / (6.0 * self._m)
+            else:
+                k = int(both.sum())
+                if k == 0:
+                    self._row = 1 - row
+                    return
+                d = self._diff[both]
+                self._samples[i] = float(d.dot(d)) / (6.0 * k)
             self._next = i + 1 if i + 1 < len(self._samples) else 0
             if self._filled < len(self._samples):
                 self._filled += 1
@@ -81,3 +94,10 @@ class NoiseEstimate:
                 var = med / (1.0 - 2.0 / (9.0 * self._m)) ** 3
                 self._variance = var if var > self._floor2 else 0.0
         return self._variance
+
+
+def _both(a: np.ndarray | None, b: np.ndarray | None) -> np.ndarray | None:
+    """The rows with data in both masks (None: all rows)."""
+    if a is None:
+        return b
+    return a if b is None else a & b

@@ -5,11 +5,7 @@ servo predicts each point from where it last trusted it, x̂ = x_a + Ĵ (θ − 
 hands the residuals r = x − x̂ (one d-vector per point) to :class:`OutlierGate`,
 with the joint motion |θ − θ_a| (rad) each prediction spans. A point passes when
 
-    |r|² ≤ gate · (floor² + ŝ² |θ − θ_a|²),
-
-or when its |r|² is within ``RESCUE`` of the largest |r|² that passed in the frame
-(a direction of motion the estimate predicts badly raises every point's residual
-together; a wrong point stands out alone).
+    |r|² ≤ gate · (floor² + ŝ² |θ − θ_a|²).
 
 A residual is the estimate's error times the motion (plus the sensor's noise), so
 its scale is a slope, ŝ (px/rad): the lower quartile of |r|² / |Δθ|² over the last
@@ -51,10 +47,6 @@ __all__ = ["GATE_2DOF", "OutlierGate"]
 
 #: χ²₂ quantile at p = 1 − 10⁻⁶ (−2 ln 1e-6): a good 2-D residual fails once in 10⁶ frames.
 GATE_2DOF = 27.63
-#: A residual² up to this multiple of the largest one that passed in the same frame
-#: passes too (3× in px): a motion the estimate predicts badly raises every point's
-#: residual together, a wrong point stands out alone.
-RESCUE = 9.0
 #: The scale is this quantile of the window's samples over the same quantile of a χ²_d:
 #: it breaks down only when more than 1 − QUANTILE (75 %) of the samples are bad. An
 #: accepted outlier spoils two samples (its own and the next one's anchor), so at 40 %
@@ -71,17 +63,24 @@ ESCALATION = 4.0
 ESCALATION_CAP = 10
 
 
-def _chi2_quantile(d: int, p: float) -> float:
-    """The p-quantile of a χ² with d degrees of freedom (exact for d = 2: −2 ln(1 − p);
-    Wilson–Hilferty otherwise, with the normal quantile by bisection of erf)."""
-    if d == 2:
-        return -2.0 * math.log(1.0 - p)
-    lo, hi = -10.0, 10.0
-    for _ in range(80):
+def _normal_quantile(p: float) -> float:
+    """Φ⁻¹(p), by bisection of erf (to ~1e-15)."""
+    lo, hi = -40.0, 40.0
+    for _ in range(120):
         z = 0.5 * (lo + hi)
         lo, hi = (z, hi) if 0.5 * (1.0 + math.erf(z / math.sqrt(2.0))) < p else (lo, z)
+    return 0.5 * (lo + hi)
+
+
+def _chi2_quantile(d: int, p: float) -> float:
+    """The p-quantile of a χ² with d degrees of freedom: exact for d = 1 (Φ⁻¹((1 + p)/2)²)
+    and d = 2 (−2 ln(1 − p)); Wilson–Hilferty otherwise (a few % at the centre)."""
+    if d == 1:
+        return _normal_quantile(0.5 * (1.0 + p)) ** 2
+    if d == 2:
+        return -2.0 * math.log(1.0 - p)
     a = 2.0 / (9.0 * d)
-    return d * (1.0 - a + z * math.sqrt(a)) ** 3
+    return d * (1.0 - a + _normal_quantile(p) * math.sqrt(a)) ** 3
 
 
 class OutlierGate:
@@ -193,8 +192,6 @@ class OutlierGate:
             return tested
         inflate = self.gate * self._inflate
         passed = tested & (r2 <= inflate * (self.floor2 + slope2 * mo * mo))
-        if passed.any():  # a residual like one that passed is no outlier: the gate was tight
-            passed |= tested & (r2 <= RESCUE * float(r2[passed].max()))
         failed = tested & ~passed
         if not failed.any():
             self._consistent[:] = 0

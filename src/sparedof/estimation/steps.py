@@ -33,6 +33,9 @@ class StepFilter:
         self.max_steps = int(max_steps)
         self._h = np.zeros(n)
         self._y = np.zeros(m)
+        self._rows: np.ndarray | None = None  # rows with data in every summed step
+        #: (m,) bool rows with data of the last released update (None: all)
+        self.rows: np.ndarray | None = None
         self._count = 0
 
     @property
@@ -41,28 +44,36 @@ class StepFilter:
         return self._count
 
     def accept(
-        self, h: np.ndarray, y: np.ndarray, hh: float
+        self, h: np.ndarray, y: np.ndarray, hh: float, rows: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, float] | None:
-        """The update to make for the step (h = Δθ rad, y = Δx, hh = |h|² rad²), or None.
+        """The update to make for the step (h = Δθ rad, y = Δx, hh = |h|² rad²; ``rows``:
+        the rows of y with data, None: all), or None.
 
         Returns (Δθ, Δx, |Δθ|²) of the update (the step itself, or the released sum),
-        or None when the step is in the dead zone or held in the sum.
+        or None when the step is in the dead zone or held in the sum. :attr:`rows` is
+        then the update's rows with data (for a sum: in every summed step).
         """
         if hh <= self.dead_zone2:
             if self._count:  # keep ΣΔx the difference of two measurements
-                self._h += h
-                self._y += y
+                self._add(h, y, rows)
             return None
         if self.min_motion2 <= 0.0:
+            self.rows = rows
             return h, y, hh
-        self._h += h
-        self._y += y
+        self._add(h, y, rows)
         self._count += 1
         hh = float(self._h.dot(self._h))
         if hh < self.min_motion2 and self._count < self.max_steps:
             return None
-        h, y = self._h.copy(), self._y.copy()
+        h, y, self.rows = self._h.copy(), self._y.copy(), self._rows
         self._h[:] = 0.0
         self._y[:] = 0.0
+        self._rows = None
         self._count = 0
         return h, y, hh
+
+    def _add(self, h: np.ndarray, y: np.ndarray, rows: np.ndarray | None) -> None:
+        self._h += h
+        self._y += y
+        if rows is not None:
+            self._rows = rows.copy() if self._rows is None else self._rows & rows

@@ -7,9 +7,9 @@ Per frame:
 
 1. detection: ``cv2.SimpleBlobDetector`` (bright blobs, area, circularity, convexity
    and inertia filters: a marker half hidden by a link is not round and is dropped);
-2. sub-pixel centre: the intensity-weighted centroid of (I − ``level``)⁺ in a window
-   around each blob (unbiased for a whole disc; a blob whose window touches the
-   image border is clipped by it, and is dropped: a point leaving the image is lost);
+2. sub-pixel centre: the centroid of the intensity above the local background
+   (:func:`_centroid`; a blob whose window touches the image border is clipped by
+   it, and is dropped: a point leaving the image is lost);
 3. association: each track takes the nearest unclaimed detection within its search
    radius of its predicted position (constant velocity), in order of increasing
    distance over all (track, detection) pairs. A track with no detection is invalid
@@ -29,6 +29,9 @@ from sparedof.errors import ConfigurationError, ShapeError
 
 __all__ = ["BlobTracker", "detect_blobs"]
 
+#: Grey levels above the local background a pixel needs to weigh in a centre (noise).
+MARGIN = 8.0
+
 
 def _detector(min_area: float, max_area: float, level: float) -> Any:
     import cv2
@@ -45,21 +48,38 @@ def _detector(min_area: float, max_area: float, level: float) -> Any:
     return cv.SimpleBlobDetector_create(p)
 
 
-def _centroid(img: np.ndarray, u: float, v: float, half: int, level: float) -> np.ndarray | None:
-    """Intensity-weighted centroid of (I − level)⁺ in a (2 half + 1)² window, px; None
-    when the window leaves the image or holds nothing above ``level``."""
+def _centroid(
+    img: np.ndarray, u: float, v: float, radius: float, level: float
+) -> np.ndarray | None:
+    """Sub-pixel centre of a bright disc of about ``radius`` px near (u, v), px; None when
+    its window leaves the image or the disc does not stand out.
+
+    The weight of each pixel within radius + 3 px of (u, v) is (I − b − ``MARGIN``)⁺,
+    b the local background (the upper quartile of a ring 4 to 6 px outside the disc): linear in
+    the fraction of the pixel the disc covers down to a few %, where a fixed threshold
+    (I − level)⁺ cuts the edge pixels covered less than ~half and moves the centroid by
+    ~0.01 px a frame as the disc slides over the pixel grid."""
     h, w = img.shape
+    half = math.ceil(radius + 7.0)
     cu, cv = round(u), round(v)
     x0, x1, y0, y1 = cu - half, cu + half + 1, cv - half, cv + half + 1
     if x0 < 0 or y0 < 0 or x1 > w or y1 > h:
         return None
-    patch = img[y0:y1, x0:x1].astype(float) - level
-    np.maximum(patch, 0.0, out=patch)
-    total = float(patch.sum())
+    patch = img[y0:y1, x0:x1].astype(float)
+    ys, xs = np.mgrid[y0:y1, x0:x1]
+    dist2 = (xs - u) ** 2 + (ys - v) ** 2
+    ring = patch[(dist2 >= (radius + 4.0) ** 2) & (dist2 <= (radius + 6.0) ** 2)]
+    if ring.size == 0:
+        return None
+    b = float(np.percentile(ring, 75))  # a dark link beside the disc is not its background
+    if b >= level:
+        return None
+    weight = patch - (b + MARGIN)
+    weight[(weight < 0.0) | (dist2 > (radius + 3.0) ** 2)] = 0.0
+    total = float(weight.sum())
     if total <= 0.0:
         return None
-    ys, xs = np.mgrid[y0:y1, x0:x1]
-    return np.array([(patch * xs).sum() / total, (patch * ys).sum() / total])
+    return np.array([(weight * xs).sum() / total, (weight * ys).sum() / total])
 
 
 def detect_blobs(
@@ -92,8 +112,7 @@ def detect_blobs(
         det = cache[key] = _detector(*key)
     out = []
     for kp in det.detect(img):
-        half = math.ceil(0.5 * kp.size + 3.0)
-        c = _centroid(img, kp.pt[0], kp.pt[1], half, level)
+        c = _centroid(img, kp.pt[0], kp.pt[1], 0.5 * kp.size, level)
         if c is not None:
             out.append(c)
     return np.array(out).reshape(-1, 2)

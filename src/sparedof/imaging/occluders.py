@@ -133,14 +133,26 @@ class RobotOccluders:
     def outlines(self, camera: Any, q: np.ndarray) -> list[Outline]:
         """The objects' outlines in ``camera``'s image at ``q`` (objects partly behind the
         camera are left out), px."""
+        return self.outlines_of(camera, q, self.world_points(q))
+
+    def outlines_of(
+        self, camera: Any, q: np.ndarray, world: list[tuple[int, np.ndarray, np.ndarray]]
+    ) -> list[Outline]:
+        """:meth:`outlines` from :meth:`world_points` already computed (one forward
+        kinematics for several cameras)."""
         import cv2
 
+        if not world:
+            return []
         cam_q = q if camera.robot is not None else None
+        stacked = np.vstack([np.vstack([pts, centre]) for _, pts, centre in world])
+        uv, depth, front, _ = camera.project_many(stacked, cam_q)
         out = []
-        for j, pts, centre in self.world_points(q):
-            uv, depth, front, _ = camera.project_many(np.vstack([pts, centre]), cam_q)
-            if not front.all():
-                continue
-            hull = cv2.convexHull(uv[:-1].astype(np.float32)).reshape(-1, 2)
-            out.append(Outline(hull.astype(float), float(depth[-1]), j))
+        start = 0
+        for j, pts, _ in world:
+            end = start + len(pts) + 1
+            if front[start:end].all():
+                hull = cv2.convexHull(uv[start : end - 1].astype(np.float32)).reshape(-1, 2)
+                out.append(Outline(hull.astype(float), float(depth[end - 1]), j))
+            start = end
         return out

@@ -4,9 +4,12 @@ in front of them, blur and sensor noise (OpenCV, 8-bit grey).
 A frame is drawn back to front (painter's algorithm on camera depth): the
 background texture, then every link outline (:mod:`sparedof.imaging.occluders`) and
 marker disc in order of decreasing depth, a marker after its own link's geometry
-(it sits on the surface). Edges are anti-aliased at 1/16 px, the image is blurred
+(it sits on the surface). Link edges are anti-aliased at 1/16 px, marker discs are
+drawn with their exact pixel coverage (8× supersampled), the image is blurred
 with a Gaussian of ``blur_px`` (the optics), then gets Gaussian noise of ``noise``
-grey levels (the sensor), clipped to [0, 255]. A marker outside the image is not
+grey levels (the sensor; a random crop of a bank of noise frames drawn once: a
+fresh normal draw per frame costs more than the rest of the frame), clipped to
+[0, 255]. A marker outside the image is not
 drawn (it has left the image); one behind the camera neither.
 """
 
@@ -30,20 +33,31 @@ MARKER_LEVEL = 255
 BACKGROUND = (60, 140)
 #: Sub-pixel bits of the drawing calls (1/16 px).
 SHIFT = 4
-_NOISE_OFFSET = 64  # grey levels: room for the noise below 0 in a uint8 buffer
+#: Marker discs are drawn at this many times the resolution and area-averaged.
+SUPERSAMPLE = 8
+#: The sensor noise of a frame is a random crop of one of this many noise frames ...
+NOISE_FRAMES = 8
+#: ... that are this many px larger than the image (8 · 32² distinct noise fields).
+NOISE_MARGIN = 32
 
 
 def textured_background(width: int, height: int, seed: int | None) -> np.ndarray:
-    """(height, width) uint8: smooth blotches, a fine grain and a faint grid, in BACKGROUND."""
+    """(height, width) uint8: smooth blotches, a faint grain and a soft grid, in BACKGROUND.
+
+    A sharp texture under a marker's edge moves its intensity centroid by a few
+    hundredths of a px as it slides over it, which the estimator reads as slopes of
+    ~10 px/rad (measured: σ₄ of Ĵ at 9 px/rad on the paper rig, where the detector
+    needs < 0.02 σ₃ ≈ 1.5 px/rad): the texture is kept soft."""
     import cv2
 
     rng = np.random.default_rng(seed)
-    coarse = rng.random((max(2, height // 24), max(2, width // 24))).astype(np.float32)
+    coarse = rng.random((max(2, height // 96), max(2, width // 96))).astype(np.float32)
     smooth = cv2.resize(coarse, (width, height), interpolation=cv2.INTER_CUBIC)
     grain = rng.random((height, width)).astype(np.float32)
-    img = 0.75 * smooth + 0.25 * grain
+    img = 0.95 * smooth + 0.05 * grain
     img[::32, :] += 0.3
     img[:, ::32] += 0.3
+    img = cv2.GaussianBlur(img, (0, 0), 1.5)  # soft: a sharp grain biases centroids
     lo, hi = BACKGROUND
     img = (img - img.min()) / max(float(img.max() - img.min()), 1e-9)
     out: np.ndarray = (lo + (hi - lo) * img).astype(np.uint8)
@@ -77,8 +91,8 @@ class FrameRenderer:
         self.blur_px = float(blur_px)
         self.noise = float(noise)
         self.background = textured_background(self.width, self.height, seed)
-        self._noise_buf = np.empty_like(self.background)
-        cv2.setRNGSeed(0 if seed is None else int(seed))
+        self._rng = np.random.default_rng(None if seed is None else int(seed) + 7919)
+        self._noise_bank = self._make_noise_bank()
 
     def render(
         self,
@@ -126,20 +140,55 @@ class FrameRenderer:
             else:
                 (u, v), r = obj
                 if -r <= u <= self.width + r and -r <= v <= self.height + r:
-                    centre = (round(u * scale), round(v * scale))
-                    cv2.circle(img, centre, round(r * scale), MARKER_LEVEL, -1, cv2.LINE_AA, SHIFT)
+                    _paint_disc(img, u, v, r)
         if self.blur_px > 0.0:
             img = cv2.GaussianBlur(img, (0, 0), self.blur_px)
-        if self.noise > 0.0:
-            buf = self._noise_buf
-            cv2.randn(buf, _NOISE_OFFSET, self.noise)  # N(offset, noise), saturated to uint8
-            total = cv2.add(img, buf, dtype=cv2.CV_16S)
-            img = np.clip(total - _NOISE_OFFSET, 0, 255).astype(np.uint8)
+        if self._noise_bank is not None:
+            # a random crop of a random frame of the bank: N(0, noise), fresh enough
+            k = int(self._rng.integers(len(self._noise_bank)))
+            dx, dy = (int(v) for v in self._rng.integers(0, NOISE_MARGIN, 2))
+            noise = self._noise_bank[k, dy : dy + self.height, dx : dx + self.width]
+            total = cv2.add(img.astype(np.int16), noise)
+            img = np.clip(total, 0, 255).astype(np.uint8)
         out: np.ndarray = img
         return out
 
+    def _make_noise_bank(self) -> np.ndarray | None:
+        """NOISE_FRAMES frames of N(0, noise) grey levels (int16), NOISE_MARGIN px larger
+        than the image, rounded: each frame's noise is a random crop of one of them."""
+        if self.noise <= 0.0:
+            return None
+        shape = (NOISE_FRAMES, self.height + NOISE_MARGIN, self.width + NOISE_MARGIN)
+        bank: np.ndarray = np.round(self._rng.normal(0.0, self.noise, shape)).astype(np.int16)
+        return bank
+
     def __repr__(self) -> str:
         return f"FrameRenderer({self.camera.name!r}, {self.width}x{self.height})"
+
+
+def _paint_disc(img: np.ndarray, u: float, v: float, r: float) -> None:
+    """Blend a disc of MARKER_LEVEL at (u, v), radius r (px) into img, each pixel by the
+    area of it the disc covers (drawn at SUPERSAMPLE× and area-averaged): an exact
+    coverage, so the disc's centroid is where it is drawn to ~0.01 px."""
+    import cv2
+
+    h = math.ceil(r) + 2
+    cu, cv = math.floor(u), math.floor(v)
+    x0, y0 = cu - h, cv - h
+    size = 2 * h + 1
+    S = SUPERSAMPLE
+    hi = np.zeros((size * S, size * S), dtype=np.uint8)
+    # pixel p covers [p − ½, p + ½]: hi-res index c sits at x0 − ½ + (c + ½) / S
+    centre = (round(((u - x0 + 0.5) * S - 0.5) * 16), round(((v - y0 + 0.5) * S - 0.5) * 16))
+    cv2.circle(hi, centre, round(r * S * 16), 255, -1, cv2.LINE_8, 4)
+    cover = cv2.resize(hi, (size, size), interpolation=cv2.INTER_AREA).astype(np.float32) / 255
+    H, W = img.shape
+    ax0, ay0, ax1, ay1 = max(x0, 0), max(y0, 0), min(x0 + size, W), min(y0 + size, H)
+    if ax0 >= ax1 or ay0 >= ay1:
+        return
+    c = cover[ay0 - y0 : ay1 - y0, ax0 - x0 : ax1 - x0]
+    region = img[ay0:ay1, ax0:ax1].astype(np.float32)
+    img[ay0:ay1, ax0:ax1] = np.round(region + c * (MARKER_LEVEL - region)).astype(np.uint8)
 
 
 def disc_radius(camera: Any, radius_m: float, depth: float) -> float:

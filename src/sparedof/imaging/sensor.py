@@ -94,6 +94,7 @@ class ImageSensor:
     def render(self, q: np.ndarray) -> list[np.ndarray]:
         """The frames at ``q``, one per camera (also kept in :attr:`last_frames`)."""
         P = self.features.points_world(q)
+        world = self.occluders.world_points(q) if self.occluders is not None else []
         frames = []
         for cam, renderer in zip(self.cameras, self.renderers, strict=True):
             cam_q = q if cam.robot is not None else None
@@ -101,7 +102,7 @@ class ImageSensor:
             radii = np.array(
                 [disc_radius(cam, self.marker_radius, z) if z > 0 else 0.0 for z in depth]
             )
-            outlines = self.occluders.outlines(cam, q) if self.occluders is not None else []
+            outlines = self.occluders.outlines_of(cam, q, world) if self.occluders else []
             uv = np.where(front[:, None], uv, np.nan)
             frames.append(
                 renderer.render(uv, radii, depth - self.marker_radius, outlines, self._joints)

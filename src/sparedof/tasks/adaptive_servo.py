@@ -28,6 +28,7 @@ over the control period. ``feedforward=False`` is the paper's eq. (3) law.
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable
 from typing import Any
@@ -115,6 +116,7 @@ class AdaptiveVisualServo(Task):
         elif J0 is not None:
             raise ConfigurationError(f"{name}: give an estimator or J0, not both")
         self.estimator = estimator
+        self._takes_rows = _takes_rows(estimator)
         m, n = np.shape(estimator.J)
         self.m, self.n = int(m), int(n)
         if callable(target):
@@ -255,13 +257,16 @@ class AdaptiveVisualServo(Task):
             return
         dq = q - self._q_prev
         dx = x - self._x_prev_used
-        if not both.all():
-            # rows without data at both ends: Δx := Ĵ Δθ, a zero innovation, so the
-            # estimate of those rows stays as it was (no evidence either way)
-            rows = np.repeat(both, self.point_size)
-            dx = np.where(rows, dx, _raw_jacobian(self.estimator).dot(dq))
         est = self.estimator
-        self.accepted = bool(est.update(dq, dx))
+        if both.all():
+            self.accepted = bool(est.update(dq, dx))
+        else:
+            rows = np.repeat(both, self.point_size)
+            if self._takes_rows:  # the rows without data at both ends are no evidence
+                self.accepted = bool(est.update(dq, dx, rows=rows))
+            else:  # Δx := Ĵ Δθ there: a zero innovation, those rows stay as they are
+                dx = np.where(rows, dx, _raw_jacobian(est).dot(dq))
+                self.accepted = bool(est.update(dq, dx))
         events = est.detections
         # a new event is rare: no slice (a new list) on the steps without one
         for ev in events[self._n_events :] if len(events) != self._n_events else ():
@@ -408,6 +413,14 @@ def _ones(p: int) -> np.ndarray:
 
 
 def _raw_jacobian(estimator: Any) -> np.ndarray:
-    """The estimator's untruncated Ĵ (what its update predicts with), else its J."""
-    raw = getattr(estimator, "_internal_J", None)
-    return np.asarray(raw() if callable(raw) else estimator.J)
+    """The estimator's untruncated Ĵ (``estimate``: what its update predicts with), else J."""
+    raw = getattr(estimator, "estimate", None)
+    return np.asarray(estimator.J if raw is None else raw)
+
+
+def _takes_rows(estimator: Any) -> bool:
+    """Whether ``estimator.update`` takes a ``rows`` mask (JacobianEstimator does)."""
+    try:
+        return "rows" in inspect.signature(estimator.update).parameters
+    except (TypeError, ValueError, AttributeError):
+        return False
