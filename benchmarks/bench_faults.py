@@ -9,15 +9,18 @@ and on the Panda swap-in (``tasks/urdf_swap.py``):
 
 - clean; ``outliers=0.05, outlier_px=300``; ``outliers=0.4, outlier_px=300``;
   ``outliers=0.4`` anywhere in the image; ``missing=0.1``; ``occlude=point1@10:12``;
-  ``sensor=image`` (rendered frames and the blob tracker), clean and with faults.
+  ``sensor=image`` (rendered frames and the blob tracker), clean and with faults
+  (3 seeds by default: ~1500 rendered frame pairs a run; ``--image-seeds 10``).
 
 Per run, measured by the benchmark from the truth (Pinocchio; the controller never
-reads it): the time of the first detection; wrong sparing (more directions latched
-than the true null space has, or a latched direction more than 10° from it, checked
-every 5 steps); the largest angle to the truth at the end; θ₃ at the end (paper);
-the image RMS of the true features after 1 s (``inlier RMS``: where the points
-really are, whatever the tracker reported), and over the points the servo trusted
-(``visible RMS``); the servo's rejected frames per point. With ``sensor=image``, the
+reads it): the time of the first detection; wrong sparing, checked every 5 steps:
+more directions latched than the true null space has, or a latched direction further
+from it than the clean run's worst + 5° ("strict": further than 10°, the issue's bound,
+which the clean paper run itself exceeds for ~0.8 s, up to 20°, while θ₃ swings and
+the true null direction turns by 45°); the largest angle to the truth at the end;
+θ₃ at the end (paper); the image RMS of the true features after 1 s (``inlier RMS``:
+where the points really are, whatever the tracker reported), and over the points the
+servo trusted (``visible RMS``); the servo's rejected frames per point. With ``sensor=image``, the
 per-frame cost of rendering and tracking.
 """
 
@@ -38,7 +41,11 @@ from benchmarks.harness import Bench
 from sparedof.scenario import find_task_file, load_scenario
 from sparedof.subspace import largest_angle_deg, null_space
 
-WRONG_DEG = 10.0  # a latched direction further than this from the truth is wrong sparing
+WRONG_DEG = 10.0  # the issue's bound: a latched direction further than this from the truth
+# The clean paper run itself latches a direction that lags the truth by up to 20° for
+# ~0.8 s while θ₃ swings (the true null direction turns by 45°): a faulty run is also
+# counted as sparing wrongly when its worst angle exceeds the clean run's by LAG_DEG.
+LAG_DEG = 5.0
 CHECK_EVERY = 5  # steps between checks of the latched directions against the truth
 
 FAULTS: dict[str, dict[str, Any]] = {
@@ -121,7 +128,8 @@ def _run(scenario: str, params: dict[str, Any]) -> dict[str, Any]:
         "true_count": final.shape[1],
         "final_deg": largest_angle_deg(N, final) if N.shape[1] else math.nan,
         "worst_deg": watch.worst_deg,
-        "wrong": watch.too_many > 0 or watch.worst_deg > WRONG_DEG,
+        "strict": watch.too_many > 0 or watch.worst_deg > WRONG_DEG,
+        "too_many": watch.too_many > 0,
         "rms": float(np.sqrt(np.mean(err**2))),
         "rms_visible": float(np.sqrt(np.mean(err[used] ** 2))) if used.any() else math.nan,
         "rejected": int(data["rejected"][-1].sum()),
@@ -135,14 +143,15 @@ def _run(scenario: str, params: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+def _summary(rows: list[dict[str, Any]], clean_worst: float) -> dict[str, Any]:
     def med(key: str) -> float:
         vals = [r[key] for r in rows if key in r and not math.isnan(r[key])]
         return statistics.median(vals) if vals else math.nan
 
     return {
         "n": len(rows),
-        "wrong": sum(r["wrong"] for r in rows),
+        "wrong": sum(r["too_many"] or r["worst_deg"] > clean_worst + LAG_DEG for r in rows),
+        "strict": sum(r["strict"] for r in rows),
         "detected": sum(not math.isnan(r["detect_s"]) for r in rows),
         "detect_s": med("detect_s"),
         "worst_deg": max(r["worst_deg"] for r in rows),
@@ -184,16 +193,21 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--record", action="store_true", help="write the RESULTS.md section")
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--image-seeds", type=int, default=3, help="seeds of the sensor=image cases")
     ap.add_argument("--cases", choices=("all", "paper", "panda"), default="all")
     ap.add_argument("--only", default="", help="run only cases whose label contains this")
     args = ap.parse_args(argv)
     results: list[tuple[str, str, dict[str, Any]]] = []
+    clean_worst: dict[str, float] = {}
     for rig, label, params in _cases(args.cases):
         if args.only and args.only not in label:
             continue
-        seeds = 1 if not any(k in params for k in ("outliers", "missing", "sensor")) else args.seeds
+        random = any(k in params for k in ("outliers", "missing", "sensor"))
+        seeds = (args.image_seeds if "sensor" in params else args.seeds) if random else 1
         rows = [_run(SCENARIOS[rig], {**params, "seed": s}) for s in range(seeds)]
-        s = _summary(rows)
+        if label == "clean":
+            clean_worst[rig] = max(r["worst_deg"] for r in rows)
+        s = _summary(rows, clean_worst.get(rig, 0.0))
         results.append((rig, label, s))
         print(f"[faults] {rig}: {label}: {_line(s)}", flush=True)
     if args.record:
@@ -202,7 +216,7 @@ def main(argv: list[str] | None = None) -> None:
 
 def _line(s: dict[str, Any]) -> str:
     parts = [
-        f"wrong {s['wrong']}/{s['n']}",
+        f"wrong sparing {s['wrong']}/{s['n']} (strict {s['strict']})",
         f"detected {s['detected']}/{s['n']} (median {s['detect_s']:.2f} s)",
         f"directions {s['count']} (true {s['true_count']})",
         f"worst {s['worst_deg']:.1f}°",

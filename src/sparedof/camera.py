@@ -555,6 +555,34 @@ class _FixedProjector:
         C = self.n_cameras
         return [[tuple(row[3 * c : 3 * c + 3]) for row in H.tolist()] for c in range(C)]
 
+    def velocities(
+        self, prepared: Any, shift: Sequence[float], velocity: Sequence[float]
+    ) -> np.ndarray | None:
+        """d/dt of :meth:`pixels_shifted` when the shift moves at ``velocity`` (3,), m/s:
+        px/s, on plain floats (u = h_u / h_z: u̇ = (a·v − u d·v) / h_z). None for many
+        points (the numpy form) or a point behind a camera (the caller's loop decides)."""
+        if isinstance(prepared, np.ndarray):
+            return None
+        sx, sy, sz = shift
+        vx, vy, vz = velocity
+        out: list[float] = []
+        for (a0, a1, a2, _, b0, b1, b2, _, d0, d1, d2, _), pts in zip(
+            self._rows, prepared, strict=True
+        ):
+            mu = a0 * sx + a1 * sy + a2 * sz
+            mv = b0 * sx + b1 * sy + b2 * sz
+            mz = d0 * sx + d1 * sy + d2 * sz
+            au = a0 * vx + a1 * vy + a2 * vz
+            av = b0 * vx + b1 * vy + b2 * vz
+            az = d0 * vx + d1 * vy + d2 * vz
+            for hu, hv, hz in pts:
+                w = hz + mz
+                if w <= MIN_DEPTH:
+                    return None
+                out.append((au - (hu + mu) / w * az) / w)
+                out.append((av - (hv + mv) / w * az) / w)
+        return np.array(out)
+
     def pixels_shifted(self, prepared: Any, shift: Sequence[float]) -> np.ndarray | None:
         """The pixels of the prepared points all translated by ``shift`` (3,), m (as
         :meth:`pixels`): M (p + s) + c = (M p + c) + M s, so M s once per camera."""

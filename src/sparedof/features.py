@@ -323,6 +323,10 @@ class ImageTarget:
             v = (np.asarray(self.path(t + h), float) - np.asarray(self.path(t - h), float)) / (
                 2 * h
             )
+        shift = np.asarray(self.path(t), dtype=float) - self._start
+        fast = self._projector.velocities(self._prepared, shift.tolist(), v.tolist())
+        if fast is not None:  # plain floats, the usual few points
+            return fast
         P = self.points(t)
         out = np.empty(self.size)
         k = 0

@@ -132,6 +132,7 @@ class OutlierGate:
         self._chi_q = _chi2_quantile(self.dim, QUANTILE)
         self._inflate = 1.0
         self._consistent = np.zeros(self.points, dtype=int)
+        self._pending = False  # some point is counting consistent frames
         self.rejected = np.zeros(self.points, dtype=int)
         self.reanchored = np.zeros(self.points, dtype=int)
         self.escalated = 0
@@ -148,6 +149,24 @@ class OutlierGate:
             low = float(np.partition(self._ring[:k], i)[i])
             self._slope2 = low / self._chi_q
         return self._slope2
+
+    def all_pass(self, residual: list[float], step_motion: float) -> bool:
+        """The usual frame, on plain floats: every point present and anchored at the
+        previous frame (``residual``: the P·d one-step residuals, px; ``step_motion``:
+        |Δθ|, rad). True: every point passes, and the frame is recorded as
+        :meth:`screen` would. False: nothing was recorded; call :meth:`screen`."""
+        slope2 = self.slope2
+        if self._inflate != 1.0 or self._pending or not math.isfinite(slope2):
+            return False
+        mm = step_motion * step_motion
+        limit = self.gate * (self.floor2 + slope2 * mm)
+        d = self.dim
+        r2 = [sum(v * v for v in residual[i : i + d]) for i in range(0, len(residual), d)]
+        if not all(v <= limit for v in r2):  # (NaN fails too)
+            return False
+        if step_motion > MIN_MOTION:
+            self._remember(np.array(r2) * (1.0 / mm))
+        return True
 
     def screen(
         self,
@@ -189,12 +208,14 @@ class OutlierGate:
         slope2 = self.slope2
         if not math.isfinite(slope2):  # no scale yet (no motion so far): no test
             self._consistent[:] = 0
+            self._pending = False
             return tested
         inflate = self.gate * self._inflate
         passed = tested & (r2 <= inflate * (self.floor2 + slope2 * mo * mo))
         failed = tested & ~passed
         if not failed.any():
             self._consistent[:] = 0
+            self._pending = False
             self._inflate = 1.0
             return passed
         s2 = (s * s).sum(axis=1)
@@ -213,6 +234,7 @@ class OutlierGate:
         elif passed.any():
             self._inflate = 1.0
         self.rejected += failed
+        self._pending = bool(self._consistent.any())
         return passed
 
     def _remember(self, z: np.ndarray) -> None:
