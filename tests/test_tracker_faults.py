@@ -113,19 +113,3 @@ def test_row_masked_update_against_the_equations() -> None:
     np.testing.assert_array_equal(est2.J, before)
     with pytest.raises(ShapeError, match="rows"):
         est2.update(h, full, rows=np.ones(3, bool))
-
-
-def test_catch_up_brings_rows_up_to_date_without_touching_P() -> None:
-    est = _estimator()
-    est.update(np.array([0.01, 0.02]), np.array([0.1, 0.2, 0.3, 0.4]))
-    J, P, steps = est.J.copy(), est.P.copy(), est.steps
-    h = np.array([0.03, -0.01])
-    dx = np.array([np.nan, np.nan, 0.7, -0.2])
-    rows = np.array([False, False, True, True])
-    est.catch_up(h, dx, rows)
-    K = P @ h / (0.9 + h @ P @ h)
-    expect = J.copy()
-    expect[2:] += np.outer(dx[2:] - J[2:] @ h, K)
-    np.testing.assert_allclose(est.J, expect, rtol=1e-12, atol=1e-12)
-    np.testing.assert_array_equal(est.P, P)
-    assert est.steps == steps

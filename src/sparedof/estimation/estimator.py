@@ -307,38 +307,6 @@ class JacobianEstimator:
             )
         return h, y, hh
 
-    def catch_up(self, dtheta: Any, dx: Any, rows: Any) -> None:
-        """Bring rows that missed updates up to date, without counting their data twice.
-
-        For rows whose last data is older than the previous step (a point back after a
-        rejected or missing frame): Ĵ[rows] ← Ĵ[rows] + (Δx − Ĵ[rows] Δθ) Kᵀ over the
-        motion since then, K = P Δθ / (ρ + Δθᵀ P Δθ) with the current P, which is left as
-        it is (it has taken those steps already), and no noise sample, event or count.
-
-        Args:
-            dtheta: (n,) joint motion since the rows' last data, rad | m.
-            dx: (m,) their change over it (other rows ignored, may be NaN), task units.
-            rows: (m,) bool, the rows to bring up to date.
-
-        Raises:
-            ShapeError, NonFiniteError: as :meth:`update`; nothing changes then.
-        """
-        mask = np.asarray(rows, dtype=bool)
-        if mask.shape != (self._m,):
-            raise ShapeError("rows", f"({self._m},) bool", mask.shape)
-        if not mask.any():
-            return
-        h, y, hh = self._checked(dtheta, np.where(mask, np.asarray(dx, dtype=float), 0.0))
-        if hh <= self._steps_in.dead_zone2:
-            return
-        P = self._covariance.P
-        Ph = P.dot(h)
-        K = Ph / (self._rho + float(h.dot(Ph)))
-        J = self._J
-        e = y[mask] - J[mask].dot(h)
-        J[mask] += np.outer(e, K)
-        self._J_read = self._sv_read = None
-
     def _rows(self, rows: Any) -> np.ndarray | None:
         """The row mask as (m,) bool (None when every row is there)."""
         mask = np.asarray(rows, dtype=bool)

@@ -266,7 +266,6 @@ class AdaptiveVisualServo(Task):
             rows = np.repeat(both, self.point_size)
             if self._takes_rows:  # the rows without data at both ends are no evidence
                 self.accepted = bool(est.update(dq, dx, rows=rows))
-                self._catch_up(x, used & ~self._used, q)
             else:  # Δx := Ĵ Δθ there: a zero innovation, those rows stay as they are
                 dx = np.where(rows, dx, _raw_jacobian(est).dot(dq))
                 self.accepted = bool(est.update(dq, dx))
@@ -283,19 +282,6 @@ class AdaptiveVisualServo(Task):
                 )
             )
         self._n_events = len(events)
-
-    def _catch_up(self, x: np.ndarray, back: np.ndarray, q: np.ndarray) -> None:
-        """Points trusted again after missed frames: their rows of Ĵ catch up over the
-        motion since their anchor (``JacobianEstimator.catch_up``)."""
-        catch = getattr(self.estimator, "catch_up", None)
-        if catch is None or not back.any():
-            return
-        d = self.point_size
-        for gap in np.unique(self._gap[back & (self._gap > 1)]):
-            pts = back & (self._gap == gap)
-            anchor_q = self._anchor_q[np.flatnonzero(pts)[0]]
-            rows = np.repeat(pts, d)
-            catch(q - anchor_q, np.where(rows, x - self._anchor_x, 0.0), rows)
 
     def _remember(self, x: np.ndarray, used: np.ndarray, q: np.ndarray) -> None:
         d = self.point_size
