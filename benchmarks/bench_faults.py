@@ -219,7 +219,7 @@ def _line(s: dict[str, Any]) -> str:
         f"wrong sparing {s['wrong']}/{s['n']} (strict {s['strict']})",
         f"detected {s['detected']}/{s['n']} (median {s['detect_s']:.2f} s)",
         f"directions {s['count']} (true {s['true_count']})",
-        f"worst {s['worst_deg']:.1f}°",
+        f"worst {s['worst_deg']:.1f}°, at the end {s['final_deg']:.2f}° (median)",
         f"inlier RMS {s['rms']:.2f} px (max {s['rms_max']:.2f})",
         f"visible RMS {s['rms_visible']:.2f} px",
         f"rejected {s['rejected']:.0f}",
