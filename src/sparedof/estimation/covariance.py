@@ -123,7 +123,8 @@ class UDCovariance:
         self._link()
 
     def update(self, h: np.ndarray, d_max: float) -> np.ndarray:
-        """One step of eq. (5) in UD form; returns K (:attr:`gain`), rad⁻¹."""
+        """One step of eq. (5) in UD form (h = Δθ, rad; pivots clamped to d_max,
+        rad⁻²); returns K (:attr:`gain`), rad⁻¹."""
         if self._kernel is not None:
             self.gain[:] = self._kernel(self._flat, self._dl, h.tolist(), self.rho, d_max)
         elif self.storage == "loop":

@@ -1,80 +1,67 @@
 """Redundancy detectors: which joint directions the task does not need.
 
-Two detectors share one latch (hysteresis) and release logic (:class:`Detector`):
+A detector sees the estimator only through an
+:class:`~sparedof.estimation.snapshot.EstimateSnapshot`, every ``refresh`` accepted
+updates (:meth:`Detector.observe`). Each check runs four steps:
+
+1. **track**: re-estimate a latched N within the trailing subspace of the SVD of Ĵ
+   (the k directions closest to the latched ones), so that N follows a
+   configuration-dependent null space;
+2. **release**: drop the latch (event ``"release"``) after ``release_count``
+   consecutive checks where ‖Ĵ N‖ exceeds ``release_ratio`` times the smallest kept
+   singular value (the larger of now and at the latch) and ``release_growth``
+   times its value at the latch: motion along N produced sensor change that the
+   truncated Ĵ cannot explain. Detection may start again ``min_steps`` later;
+3. **propose**: :meth:`Detector.propose` gives candidate subspaces, most
+   directions first; each is split by the excitation gate (:meth:`Detector.gate`)
+   into a redundant part and an unknown part, and the first whose redundant part
+   grows the latch and passes :meth:`Detector.still_small` wins (a
+   :class:`Proposal`);
+4. **confirm**: :meth:`Detector.confirm` latches a proposal after ``confirm``
+   consecutive checks proposing as many directions (``grow_confirm`` to add
+   directions to a latch); :meth:`Detector.latch` takes it.
+
+A new detector subclasses :class:`Detector` and overrides :meth:`~Detector.propose`
+(and :meth:`~Detector.needs_vectors`); it may override :meth:`~Detector.confirm` to
+certify a proposal before it latches. Both read only the snapshot.
+
+The two detectors:
 
 - :class:`GapDetector` (``"gap"``, the default in sparedof): the singular-value gap
   of the estimate Ĵ. Candidates are the trailing right singular vectors below each
-  boundary r with σ_{r+1}/σ_r < ``gap`` (σ descending), most directions first; the
-  first whose excited part is small against all that is kept wins. ERRATA.md: Ĵ
-  learns J n ≈ 0 while the prior still drives every direction, and forgetting
-  never erases it.
+  boundary r with σ_{r+1}/σ_r < ``gap`` (σ descending). Ĵ learns J n ≈ 0 while the
+  prior still drives every direction, and forgetting never erases it
+  (docs/notes/paper-corrections.md).
 - :class:`PivotDetector` (``"pivot"``, the paper's, corrected): the *information*
   pivots 1/d_j of P = U D Uᵀ collapse (the paper's "small d_j" is backwards). The
   pivots are split at their largest consecutive ratio; if it exceeds ``ratio`` the
   wound-up pivots are flagged and their columns u_j of U, orthonormalised, are the
-  candidates. In closed loop several pivots wind up together and the u_j are far
-  from the null space (benchmarks/RESULTS.md): use it as the paper's reference.
+  candidates. The paper's reference; in closed loop its u_j are far from the null
+  space (docs/notes/estimation.md).
 
-Unknown is not redundant. Both detectors gate their candidates on excitation: the
-estimator accumulates E = Σ Δθ Δθᵀ / |Δθ|² over accepted updates (no forgetting;
-each update adds one unit of trace, so vᵀ E v counts "step-equivalents" of
-excitation along a unit direction v). Directions of the candidate subspace within
-~6° of orthogonal to the unexcited eigenspace of E (eigenvalues < ``min_excitation``)
-are *redundant*: excited, and the estimate learned they do nothing. The rest are
-*unknown*: never excited, Ĵ there is still the prior. The gap detector also asks
-that Ĵ N be small against every kept direction, unknown ones included (a
-never-excited prior direction keeps its prior gain, 100·√2 px/rad for the paper's
-Ĵ(0), and a not-yet-converged direction below it is no redundancy). Unknown
-directions are reported (``unknown_directions``) but never spared: the task keeps
-them, so a lower task cannot move them, and the primary does not use them either
-(its Ĵ there is the prior, zero for an m < n prior's extra joints). A scenario that
-wants them probes them (moves them on purpose) until they are known.
+Unknown is not redundant. The excitation E = Σ Δθ Δθᵀ / |Δθ|² (no forgetting; vᵀ E v
+counts the step-equivalents of excitation along a unit direction v) gates every
+candidate: directions within ~6° of orthogonal to the eigenspace of E below
+``min_excitation`` are *redundant* (excited, and the estimate learned they do
+nothing); the rest are *unknown* (never excited, Ĵ there is still the prior). The
+gap detector also asks that Ĵ N be small against every kept direction, unknown
+ones included. Unknown directions are reported (``unknown_directions``) but never
+spared: the task keeps them, and a scenario that wants them probes them.
 
-Latch and release (hysteresis). Checks run every ``refresh`` accepted updates
-(one SVD of the (m, n) estimate; nothing in between). A detection needs
-``confirm`` consecutive agreeing checks. Once latched:
+While latched, the estimator exposes Ĵ (I − N Nᵀ); the RLS estimate itself is
+left untruncated (docs/notes/estimation.md: why).
 
-- the estimator exposes Ĵ (I − N Nᵀ), so the task's J never refills to full
-  rank. The RLS estimate itself is left untruncated: truncating it behind P's
-  back injects an error along N that P then spreads into weakly excited
-  directions (measured: ‖Ĵ − J‖ grew from 0.005 to 10³ px/rad once a lower task
-  moved along N);
-- at each check, N is re-estimated (``track=True``): within the trailing subspace
-  of the SVD of Ĵ, the k directions closest to the latched ones. So N follows a
-  configuration-dependent null space;
-- growth: more directions are added after ``grow_confirm`` agreeing checks
-  (null directions of a plant converge one by one);
-- release rule: if at ``release_count`` consecutive checks ‖Ĵ N‖ exceeds
-  ``release_ratio`` times the smallest kept singular value (the larger of now
-  and at the latch) and ``release_growth`` times its value at the latch, the
-  latch drops (event ``"release"``): motion along N produced sensor change that
-  the truncated Ĵ cannot explain, so the task's rank grew. Detection may start
-  again ``min_steps`` later. ``release_ratio`` (0.2) sits ten times above ``gap``
-  (0.02); with the count this is the hysteresis. ``JacobianEstimator.release()``
-  drops it explicitly (e.g. after a joint fault). Without motion along N nothing
-  can be learned there, so nothing is released.
+Sensor noise. When σ̂ > 0 every judgement is made against the snapshot's
+uncertainty u(T) ≈ σ̂ (2 m λ_max(Tᵀ C T))^½ with ``confidence`` z:
 
-Sensor noise. The estimator gives a confidence for Ĵ (``JacobianEstimator.uncertainty``:
-u(T) ≈ σ̂ (2 m λ_max(Tᵀ C T))^½, σ̂ the noise of x, C the noise-induced error
-covariance of a row of Ĵ). With noise, a weakly excited direction's P winds up and
-Ĵ there learns noise slopes; a ratio of singular values then means nothing. So,
-when σ̂ > 0, every judgement is made against u with ``confidence`` z (default 3):
+- a gap at r is significant only if σ_{r+1} + z·u(T) ≤ ``resolution`` · σ_r (T the
+  trailing directions) and σ_r ≥ 2 z·u(v_r) (v_r the last kept one);
+- a release hit must also be significant, ‖Ĵ N‖ > z·u(N);
+- tracking re-estimates N only while z·u(T) < ``release_ratio`` · σ_r.
 
-- a gap at r (σ_{r+1} < ``gap`` · σ_r, as noise-free) is significant only if the
-  trailing directions T are known to be small, σ_{r+1} + z·u(T) ≤ ``resolution`` ·
-  σ_r, and the last kept one is known not to be, σ_r ≥ 2 z·u(v_r). (Accepting
-  σ_{r+1} merely within z·u of 0 was tried: on the arm it called the weak real
-  σ₃ ≈ 0.07 σ₂ null, two directions instead of one);
-- a release hit must also be significant, ‖Ĵ N‖ > z·u(N): a direction whose P
-  wound up while nothing moved along it shows noise there, not a rank change;
-- tracking re-estimates N only while z·u(T) < ``release_ratio`` · σ_r (a latched N
-  that stops following drifts, and a 1° tilt towards σ₁ = 4700 px/rad already
-  reads as ‖Ĵ N‖ ≈ 0.2 σ_r on the paper's plant: a false release).
-
-Noise-free, u = 0 and all of this reduces to the rules above. The price is
-information: the resolution bound needs λ_max(Tᵀ C T) ≤ (resolution·σ_r / (z σ̂))² / 2m,
-i.e. enough excitation along the null direction and the weakest kept one, against
-the noise. Without it nothing is detected, rather than something false.
+Noise-free, u = 0 and all of this reduces to the rules above. Without enough
+excitation along the null direction against the noise, nothing is detected rather
+than something false.
 """
 
 from __future__ import annotations

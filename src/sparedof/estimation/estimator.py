@@ -50,6 +50,7 @@ from sparedof.estimation.steps import StepFilter
 
 __all__ = ["ACCUMULATE_SLOPE", "ESTIMATED_NOISE_D_FLOOR", "NOISE_SLOPE", "JacobianEstimator"]
 
+_FLOAT = np.dtype(np.float64)
 #: Default ``noise_slope`` with a detector, px/rad.
 NOISE_SLOPE = 10.0
 #: With an estimated (not given) noise, the noise clamp of the pivots stays above this, rad⁻².
@@ -161,6 +162,7 @@ class JacobianEstimator:
             raise ConfigurationError(f"rho must be in (0, 1], got {rho!r}")
         P = np.eye(n) if P0 is None else as_array("P0", P0, (n, n))
         self._m, self._n, self._rho = m, n, float(rho)
+        self._m_shape, self._n_shape = (m,), (n,)
         self._covariance = make_covariance(covariance, P, rho, python_max_n)
         self._d_max = _pivot_clamp(d_max, P)
         self._detector = self._make_detector(detector, detector_options, n)
@@ -273,48 +275,52 @@ class JacobianEstimator:
             ShapeError: wrong shape. NonFiniteError: NaN/inf, or values whose
             squares overflow. The state is unchanged in every case.
         """
-        h, y, hh = self._checked(dtheta, dx)
-        step = self._steps_in.accept(h, y, hh)
-        if step is None:
-            return False
-        h, y, hh = step
-        self._learn(h, y)
-        self._count += 1
-        self._J_read = self._sv_read = None
-        self._detect(h, hh)
-        return True
-
-    def _checked(self, dtheta: Any, dx: Any) -> tuple[np.ndarray, np.ndarray, float]:
-        """(Δθ, Δx, |Δθ|²) as float vectors, or the error that leaves the state as it is."""
-        h = as_vector("dtheta", dtheta, self._n, finite=False)
-        y = as_vector("dx", dx, self._m, finite=False)
+        # float vectors of the right shape pass as they are; anything else is converted
+        # and checked by as_vector (finiteness through the squares below)
+        h, y = dtheta, dx
+        if type(h) is not np.ndarray or h.dtype is not _FLOAT or h.shape != self._n_shape:
+            h = as_vector("dtheta", dtheta, self._n, finite=False)
+        if type(y) is not np.ndarray or y.dtype is not _FLOAT or y.shape != self._m_shape:
+            y = as_vector("dx", dx, self._m, finite=False)
         hh = float(h.dot(h))
-        if not (math.isfinite(hh) and math.isfinite(float(y.dot(y)))):
-            as_vector("dtheta", h, self._n)
-            as_vector("dx", y, self._m)
-            raise NonFiniteError(
-                f"dtheta or dx too large (|dtheta|² = {hh}, |dx|² = {float(y.dot(y))} overflow)"
-            )
-        return h, y, hh
+        yy = float(y.dot(y))
+        if not (math.isfinite(hh) and math.isfinite(yy)):
+            self._refuse(h, y, hh, yy)
+        steps_in = self._steps_in
+        if hh <= steps_in.dead_zone2 or steps_in.sums:  # else the step is the update
+            step = steps_in.accept(h, y, hh)
+            if step is None:
+                return False
+            h, y, hh = step
 
-    def _learn(self, h: np.ndarray, y: np.ndarray) -> None:
-        """Eq. (5) then eq. (4) for the update (h = Δθ rad, y = Δx), with C and σ̂."""
         K = self._covariance.gain  # K_{k−1} until the covariance form rewrites it
-        online = self._noise.online
-        if online:
+        noise = self._noise
+        if noise.online:  # what K_{k−1} predicted of this step, for the noise sample
             c = 1.0 - float(K.dot(h))
-        self._covariance.update(h, self._pivot_bound())
+        d_max = self._pivot_bound() if self._noise_slope2 else self._d_max
+        self._covariance.update(h, d_max)  # eq. (5): K = P Δθ / (ρ + Δθᵀ P Δθ), P ← P(k)
         v = self._v
         self._stacked.dot(h, out=v)  # [Ĵ Δθ; D Δθ]
         e = self._e
         np.subtract(y, e, out=e)  # the innovation e = Δx − Ĵ Δθ
         if self._error is not None:
-            self._error.left_factor(h, K, self._g)  # D Δθ → g
-        # Ĵ ← Ĵ + e Kᵀ (eq. 4) and D ← D + g Kᵀ, as one (m+n, 1)·(1, n) product
+            self._error.left_factor(h, K, self._g)  # D Δθ → g, C's update D ← D + g Kᵀ
+        # eq. (4), Ĵ ← Ĵ + e Kᵀ, and D ← D + g Kᵀ, as one (m+n, 1)·(1, n) product
         self._v_column.dot(self._K_row, out=self._dstacked)
         np.add(self._stacked, self._dstacked, out=self._stacked)
-        if online:
-            self._noise.record(e, c)
+        if noise.online:
+            noise.record(e, c)
+        self._count += 1
+        self._J_read = self._sv_read = None
+        if self._detector is not None:
+            self._detect(h, hh)
+        return True
+
+    def _refuse(self, h: np.ndarray, y: np.ndarray, hh: float, yy: float) -> None:
+        """Raise the error for a step with NaN, inf or squares that overflow."""
+        as_vector("dtheta", h, self._n)
+        as_vector("dx", y, self._m)
+        raise NonFiniteError(f"dtheta or dx too large (|dtheta|² = {hh}, |dx|² = {yy} overflow)")
 
     def _pivot_bound(self) -> float:
         """The clamp of the pivots for this update, rad⁻²: ``d_max`` and, under sensor

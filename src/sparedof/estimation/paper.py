@@ -1,7 +1,7 @@
 """The paper's printed numbers (Hosoda & Asada, §3.1), as reference data.
 
 ``PAPER_JACOBIAN`` is the true 8×4 feature Jacobian the paper prints (mislabelled
-Ĵ(0) there, see ERRATA.md): rank 3, null vector ∝ (0, 2/3, −1, 1), px/rad.
+Ĵ(0) there, see docs/notes/paper-corrections.md): rank 3, null vector ∝ (0, 2/3, −1, 1), px/rad.
 ``PAPER_PRIOR`` is its initial estimate Ĵ(0) = 100·[I; I], px/rad. Both are
 read-only: the linear-plant tests and benchmarks of the estimator start from them.
 """

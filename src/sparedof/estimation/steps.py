@@ -30,6 +30,8 @@ class StepFilter:
     def __init__(self, n: int, m: int, dead_zone: float, min_motion2: float, max_steps: int):
         self.dead_zone2 = float(dead_zone) ** 2
         self.min_motion2 = float(min_motion2)
+        #: Whether steps are summed (else only dead-zone steps are refused).
+        self.sums = self.min_motion2 > 0.0
         self.max_steps = int(max_steps)
         self._h = np.zeros(n)
         self._y = np.zeros(m)
@@ -53,7 +55,7 @@ class StepFilter:
                 self._h += h
                 self._y += y
             return None
-        if self.min_motion2 <= 0.0:
+        if not self.sums:
             return h, y, hh
         self._h += h
         self._y += y
