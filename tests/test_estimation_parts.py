@@ -93,6 +93,7 @@ def test_numpy_ud_form_matches_the_reference_loop(n):
 
 def test_reference_switch_selects_the_loop(monkeypatch):
     P0 = np.eye(5)
+    monkeypatch.setenv("SPAREDOF_KERNELS", "fast")
     assert make_covariance("ud", P0, 0.8).storage == "unrolled"
     assert make_covariance("ud", P0, 0.8, python_max_n=0).storage == "array"
     monkeypatch.setenv("SPAREDOF_KERNELS", "reference")
