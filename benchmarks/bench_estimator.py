@@ -2,12 +2,18 @@
 
     python -m benchmarks.bench_estimator            # from the repo root
     python -m benchmarks.bench_estimator --quick    # skip the 10⁶-update run
+    python -m benchmarks.bench_estimator --record   # also write benchmarks/RESULTS.md
+    python -m benchmarks.bench_estimator --against DIR  # paired new/old against the
+                                        # estimation package copied (renamed
+                                        # old_estimation) into DIR
 
-Rows per n (4, 7, 14, 28, 56): the plain-P update (eq. 5, the baseline of the
-group), the UD update in the form the estimator picks for that n (the unrolled
-kernel up to 10 joints, the numpy form beyond), the other UD form (numpy, or the
-list loop for n > 12), and UD with the gap detector (its SVD every 5 steps,
-amortised, the noise-error covariance C and the online noise estimate included).
+Rows per n (4, 7, 14, 28, 56): eq. (5) as printed on the matrix P (``"literal"``,
+the baseline of the group: the same code as the first version's ``"plain"``), the
+symmetric plain reference (``"plain"``, Joseph form), the UD update in the form
+the estimator picks for that n (the unrolled kernel up to 10 joints, the numpy form
+beyond), the other UD form (numpy, or the reference loop for n > 12), and UD with
+the gap detector (its SVD every 5 steps, amortised, the noise-error covariance C and
+the online noise estimate included).
 Then the same for the Panda servo's shape (12-row J, 7 joints, rank 6, ρ = 0.95),
 also with the reads the servo makes after each update (J, redundant_directions,
 detections). Then the detection times and null-space angles of both detectors on
@@ -40,7 +46,7 @@ PANDA_GROUP = "n = 7, m = 12 (the Panda servo's shape, rank 6, rho = 0.95)"
 
 def _stepper(est: JacobianEstimator, J: np.ndarray, seed: int = 0, reads: bool = False):
     """One update per call; the estimator restarts from its initial state every 2048
-    calls, so that the plain P, which diverges on long runs (see the robustness
+    calls, so that the literal P, which diverges on long runs (see the robustness
     table), is timed on finite numbers like the others. ``reads``: also read what
     the adaptive servo reads after each update (J, redundant_directions, detections)."""
     rng = np.random.default_rng(seed)
@@ -60,15 +66,17 @@ def _stepper(est: JacobianEstimator, J: np.ndarray, seed: int = 0, reads: bool =
     return step
 
 
-def robustness_notes(steps: int = 40_000) -> str:
-    """Plain P against UD on a long, rich, noisy open-loop run (ρ = 0.8)."""
+def robustness_notes(steps: int = 10_000) -> str:
+    """Literal eq. (5), plain (Joseph) and UD on a long, rich, noisy open-loop run (ρ = 0.8)."""
+    forms = ("literal", "plain", "ud")
     lines = [
-        f"**Plain P against UD, {steps} rich updates** (Δθ ~ 10⁻³ rad in every joint, "
+        f"**The covariance forms on {steps} rich updates** (Δθ ~ 10⁻³ rad in every joint, "
         "0.01 px noise, ρ = 0.8, default bounds): relative error of Ĵ at the end and the "
-        "largest diagonal element of P.",
+        "largest |P_ij|. Eq. (5) as printed loses symmetry and positiveness; the Joseph "
+        "form and UD agree.",
         "",
-        "| n | plain: ‖Ĵ−J‖/‖J‖ | plain: max P_ii | UD: ‖Ĵ−J‖/‖J‖ | UD: max P_ii |",
-        "|---:|---:|---:|---:|---:|",
+        "| n | " + " | ".join(f"{c}: ‖Ĵ−J‖/‖J‖ | {c}: max abs P" for c in forms) + " |",
+        "|---:|" + "---:|---:|" * len(forms),
     ]
     for n in (4, 7, 14, 28, 56):
         J = rank_deficient_plant(8, n, min(8, n), seed=n)
@@ -76,13 +84,13 @@ def robustness_notes(steps: int = 40_000) -> str:
         H = rng.normal(size=(4096, n)) * 1e-3
         X = H @ J.T + 0.01 * rng.normal(size=(4096, 8))
         row = [str(n)]
-        for cov in ("plain", "ud"):
+        for cov in forms:
             est = JacobianEstimator(100.0 * np.eye(8, n), rho=0.8, covariance=cov)
             with np.errstate(all="ignore"):
                 for k in range(steps):
                     est.update(H[k & 4095], X[k & 4095])
                 err = float(np.linalg.norm(est.J - J) / np.linalg.norm(J))
-                pmax = float(np.max(np.diag(est.P)))
+                pmax = float(np.max(np.abs(est.P)))
             row += [f"{err:.3g}", f"{pmax:.3g}"]
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
@@ -112,7 +120,8 @@ def step_rows(bench: Bench) -> None:
         auto = lists if n <= PYTHON_MAX_N else "numpy"
         other = "numpy" if auto == lists else lists
         cases = [
-            ("plain P (eq. 5)", dict(covariance="plain")),
+            ("literal P (eq. 5 as printed)", dict(covariance="literal")),
+            ("plain P (Joseph, the reference)", dict(covariance="plain")),
             (f"UD, {auto} form (default)", dict(python_max_n=PYTHON_MAX_N)),
             (f"UD, {other} form", dict(python_max_n=0 if other == "numpy" else 1000)),
             ("UD + gap detector", dict(detector="gap")),
@@ -124,7 +133,7 @@ def step_rows(bench: Bench) -> None:
     J = rank_deficient_plant(12, 7, 6, seed=12)
     J0 = J * (1.0 + 0.05 * np.random.default_rng(12).normal(size=J.shape))
     cases2 = [
-        ("plain P (eq. 5)", dict(covariance="plain"), False),
+        ("literal P (eq. 5 as printed)", dict(covariance="literal"), False),
         ("UD, unrolled list form (default)", {}, False),
         ("UD + gap detector", dict(detector="gap"), False),
         ("UD + gap detector + the servo's reads", dict(detector="gap"), True),
@@ -200,27 +209,51 @@ def windup_row(bench: Bench) -> str:
     return note
 
 
-#: Measured once, the step work (commits 964a3ab onward) against the code before it
-#: (no longer in the tree): 21 interleaved rounds in one process, the estimation
-#: package of commit 67c75a9 renamed beside the current one, load 0.5-0.75.
+#: Measured once: the step work (commits 964a3ab on) and the issue-10 refactor
+#: (the parts, the snapshot), each against the code before it (see against_old).
 BEFORE_AFTER = (
-    "**Before/after the step work** (per-call means, the estimator restarted every 2048 "
-    "updates; 21 interleaved rounds in one process, the estimation package of commit "
-    "67c75a9 renamed beside the current one; load 0.5–0.75): n = 4, UD 9.3 → 5.4 µs "
-    "(0.57×), UD + gap 26.6 → 14.0 µs (0.54×); n = 7, UD 12.6 → 6.9 µs (0.57×), UD + gap "
-    "34.5 → 17.9 µs (0.52×); n = 56, UD 35.7 → 33.4 µs (0.93×), UD + gap 163 → 81 µs "
-    "(0.50×); the Panda servo's shape with its reads 41.0 → 21.5 µs (0.54×); the recorded "
-    "closed-loop Panda run of bench_stack (its detections and releases) 47.1 → 23.8 µs "
-    "(0.52×). Where it went: the unrolled UD kernel (2.5 µs at n = 7 against 4.3 µs for "
-    "the loop), Ĵ and C in one array (one W Δθ, one rank-1 product), no per-step arrays "
-    "and no ufunc.outer, the detector called on its refresh steps only (a singular-values-"
-    "only SVD when it needs no vectors, no QR for the kept values, no SVD for a one-"
-    "column norm), the truncated J through a cached projector. A refresh step of the "
-    "Panda run still costs one SVD of the 12×7 estimate, ~14 µs of numpy's svd."
+    "**Before/after the step work** (commits 964a3ab on, against 67c75a9): n = 4, UD "
+    "9.3 → 5.4 µs, UD + gap 26.6 → 14.0 µs; n = 7, UD 12.6 → 6.9 µs, UD + gap 34.5 → "
+    "17.9 µs; n = 56, UD 35.7 → 33.4 µs, UD + gap 163 → 81 µs; the Panda servo's shape "
+    "with its reads 41.0 → 21.5 µs (docs/notes/estimation.md)."
 )
+REFACTOR = "REFACTOR_PLACEHOLDER"
+
+
+def against_old(path: str, rounds: int = 21) -> str:
+    """Paired new/old ratios: the estimation package copied into ``path`` as
+    ``old_estimation`` (imports renamed) against the current one, interleaved."""
+    sys.path.insert(0, path)
+    from old_estimation import JacobianEstimator as Old  # type: ignore[import-not-found]
+
+    J7 = rank_deficient_plant(12, 7, 6, seed=12)
+    J7_0 = J7 * (1.0 + 0.05 * np.random.default_rng(12).normal(size=J7.shape))
+    rows = []
+    for n in (4, 7, 14, 28, 56, 12):
+        panda = n == 12
+        J = J7 if panda else rank_deficient_plant(8, n, min(8, n), seed=n)
+        J0, rho = (J7_0, 0.95) if panda else (100.0 * np.eye(8, n), 0.8)
+        for label, kw in (("UD", {}), ("UD + gap", dict(detector="gap"))):
+            fns = {
+                who: _stepper(cls(J0, rho=rho, **kw), J, reads=panda)
+                for who, cls in (("old", Old), ("new", JacobianEstimator))
+            }
+            t = interleaved(fns, rounds=rounds, warmup=3000)
+            shape = "Panda shape, with reads" if panda else f"n = {n}"
+            old, new = statistics.median(t["old"]), statistics.median(t["new"])
+            rows.append(
+                f"| {shape} | {label} | {old * 1e6:.1f} µs | {new * 1e6:.1f} µs "
+                f"| {paired_ratio(t['new'], t['old']):.3f} |"
+            )
+            print(rows[-1], flush=True)
+    head = "| shape | case | before | after | paired after/before |\n|---|---|---:|---:|---:|"
+    return head + "\n" + "\n".join(rows)
 
 
 def main(argv: list[str]) -> None:
+    if "--against" in argv:
+        print(against_old(argv[argv.index("--against") + 1]))
+        return
     load = os.getloadavg()[0]
     notes = (
         f"Load average when started: {load:.1f} on {os.cpu_count()} cores (other jobs "
@@ -229,6 +262,8 @@ def main(argv: list[str]) -> None:
         "per-round ratios, which a burst of load cancels). Each timed row restarts its "
         "estimator every 2048 updates.\n\n"
         + BEFORE_AFTER
+        + "\n\n"
+        + REFACTOR
         + "\n\n"
         + detection_notes()
         + "\n\n"
@@ -243,7 +278,8 @@ def main(argv: list[str]) -> None:
     step_rows(bench)
     if "--quick" not in argv:
         print(windup_row(bench))
-    bench.write()
+    if "--record" in argv:
+        bench.write()
 
 
 if __name__ == "__main__":

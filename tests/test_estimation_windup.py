@@ -34,7 +34,7 @@ def test_long_mixed_run_stays_finite_and_sound(python_max_n, total, phase):
     report = long_run(est, J, total, seed=1, subspace=phase, rest=phase, single=phase // 2)
     assert report.updates == total
     assert report.all_finite
-    assert report.d_max <= est._d_max  # the clamp holds
+    assert report.d_max <= est.d_max  # the clamp holds
     assert report.min_d > 0.0
     # after every rich phase the estimate is sound again. The floor is the sensor
     # noise: 0.01 px on ~1 px steps with a memory of ~5 samples gives ~1e-2.

@@ -202,6 +202,7 @@ class JacobianEstimator:
         det = self._detector
         self._observe_always = det is not None and type(det).observe is not Detector.observe
         self._N_none = readonly(np.zeros((n, 0)))
+        self._identity = np.eye(n)
         self._N = self._N_none  # the latched N (a read-only copy), and its source
         self._N_source: np.ndarray | None = None
         self._projector: np.ndarray | None = None  # I − N Nᵀ while latched
@@ -297,7 +298,11 @@ class JacobianEstimator:
         noise = self._noise
         if noise.online:  # what K_{k−1} predicted of this step, for the noise sample
             c = 1.0 - float(K.dot(h))
-        d_max = self._pivot_bound() if self._noise_slope2 else self._d_max
+        d_max = self._d_max
+        if self._noise_slope2:  # under sensor noise, no pivot whose noise slopes pass it
+            var = noise.variance()
+            if var > 0.0:
+                d_max = min(d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
         self._covariance.update(h, d_max)  # eq. (5): K = P Δθ / (ρ + Δθᵀ P Δθ), P ← P(k)
         v = self._v
         self._stacked.dot(h, out=v)  # [Ĵ Δθ; D Δθ]
@@ -321,15 +326,6 @@ class JacobianEstimator:
         as_vector("dtheta", h, self._n)
         as_vector("dx", y, self._m)
         raise NonFiniteError(f"dtheta or dx too large (|dtheta|² = {hh}, |dx|² = {yy} overflow)")
-
-    def _pivot_bound(self) -> float:
-        """The clamp of the pivots for this update, rad⁻²: ``d_max`` and, under sensor
-        noise, no pivot beyond the one whose noise slopes reach ``noise_slope``."""
-        if self._noise_slope2:
-            var = self._noise.variance()
-            if var > 0.0:
-                return min(self._d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
-        return self._d_max
 
     def _detect(self, h: np.ndarray, hh: float) -> None:
         """Count the update's direction in E; on a check, show the detector a snapshot."""
@@ -374,7 +370,8 @@ class JacobianEstimator:
             self._projector = None
         else:
             self._N = readonly(np.array(N, dtype=float))
-            self._projector = np.eye(self._n) - self._N.dot(self._N.T)
+            NNt = self._N.dot(self._N.T)
+            self._projector = np.subtract(self._identity, NNt, out=NNt)
         self._J_read = self._sv_read = None
 
     def release(self) -> None:
@@ -511,6 +508,11 @@ class JacobianEstimator:
     def excitation(self) -> np.ndarray:
         """(n, n) Σ Δθ Δθᵀ / |Δθ|² over accepted updates (kept with a detector only)."""
         return readonly(self._excitation_matrix())
+
+    @property
+    def d_max(self) -> float:
+        """The clamp of the pivots after forgetting, rad⁻² (inf: none)."""
+        return self._d_max
 
     @property
     def rho(self) -> float:

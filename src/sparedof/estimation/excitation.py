@@ -7,6 +7,8 @@ little of it unknown rather than redundant.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 __all__ = ["ExcitationMeter"]
@@ -21,12 +23,22 @@ class ExcitationMeter:
     def __init__(self, n: int) -> None:
         self._E = np.zeros((n, n))
         self._rows = np.empty((BUFFER, n))
+        self._row_views = list(self._rows)
         self._count = 0
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["_row_views"]  # views: a copy would not share the rows
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._row_views = list(self._rows)
 
     def add(self, h: np.ndarray, inv_norm: float) -> None:
         """Add the direction of h (rad), given 1/|h| (rad⁻¹)."""
         k = self._count
-        np.multiply(h, inv_norm, out=self._rows[k])
+        np.multiply(h, inv_norm, out=self._row_views[k])
         self._count = k + 1
         if k + 1 == BUFFER:
             self._flush()
