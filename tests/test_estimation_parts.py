@@ -194,3 +194,37 @@ def test_detectors_see_a_read_only_snapshot_and_can_be_extended():
     now = est.snapshot()
     np.testing.assert_array_equal(now.J, est.estimate)
     np.testing.assert_array_equal(now.excitation, est.excitation)
+
+
+def test_confirm_is_an_extension_point_that_can_refuse_a_latch():
+    """A detector that certifies before latching: refusing keeps the task's full rank."""
+    asked: list[int] = []
+
+    class Refusing(GapDetector):
+        def confirm(self, snap, proposal):
+            if proposal is not None:
+                asked.append(proposal.directions.shape[1])
+            return None
+
+    rng = np.random.default_rng(0)
+    H = rng.normal(size=(200, 4)) * 1e-2
+    ests = [JacobianEstimator(PAPER_PRIOR, rho=0.8, detector=d) for d in (Refusing(), "gap")]
+    for h in H:
+        for est in ests:
+            est.update(h, PAPER_JACOBIAN @ h)
+    refusing, plain = ests
+    assert asked and set(asked) == {1}
+    assert refusing.rank == 4 and not refusing.detections
+    assert plain.rank == 3
+
+
+def test_update_takes_lists_and_integer_arrays_like_float_vectors():
+    rng = np.random.default_rng(6)
+    H = rng.integers(-3, 4, size=(30, 3))
+    X = H @ rng.normal(size=(2, 3)).T
+    a = JacobianEstimator(np.ones((2, 3)), detector="gap")
+    b = JacobianEstimator(np.ones((2, 3)), detector="gap")
+    for h, x in zip(H, X, strict=True):
+        assert a.update(h, list(x)) == b.update(h.astype(float), x)
+    np.testing.assert_array_equal(a.J, b.J)
+    np.testing.assert_array_equal(a.P, b.P)

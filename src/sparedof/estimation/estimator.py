@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.checks import as_array, as_vector, readonly
+from sparedof.checks import as_array, as_vector, non_negative, readonly
 from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError
 from sparedof.estimation.covariance import PYTHON_MAX_N, make_covariance
 from sparedof.estimation.detectors import DetectionEvent, Detector, make_detector
@@ -57,16 +57,6 @@ NOISE_SLOPE = 10.0
 ESTIMATED_NOISE_D_FLOOR = 1e5
 #: Default ``accumulate_slope`` with a detector, px/rad.
 ACCUMULATE_SLOPE = 50.0
-
-
-def _non_negative(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, bool) or not (
-        isinstance(value, (int, float, np.integer, np.floating))
-        and math.isfinite(value)
-        and value >= 0.0
-    ):
-        raise ConfigurationError(f"{name} must be a finite number >= 0 {unit}, got {value!r}")
-    return float(value)
 
 
 def _pivot_clamp(d_max: Any, P0: np.ndarray) -> float:
@@ -185,7 +175,7 @@ class JacobianEstimator:
         self._steps_in = StepFilter(
             n,
             m,
-            _non_negative("dead_zone", dead_zone, "rad"),
+            non_negative("dead_zone", dead_zone),
             0.0 if math.isinf(acc) else 2.0 * given2 / acc**2,  # |ΣΔθ|² an update needs, rad²
             int(accumulate_max),
         )
@@ -230,12 +220,12 @@ class JacobianEstimator:
 
     def _make_noise(self, noise_px: Any, window: Any, floor_px: Any, online: bool) -> NoiseEstimate:
         if noise_px is not None:
-            noise_px = _non_negative("noise_px", noise_px, "px")
+            noise_px = non_negative("noise_px", noise_px)
         if isinstance(window, bool) or not (isinstance(window, (int, np.integer)) and window >= 8):
             raise ConfigurationError(
                 f"noise_window must be an integer >= 8 updates, got {window!r}"
             )
-        floor = _non_negative("noise_floor_px", floor_px, "px")
+        floor = non_negative("noise_floor_px", floor_px)
         # only a detector reads the online estimate (and only when not given)
         return NoiseEstimate(self._m, noise_px, online, int(window), floor)
 
