@@ -220,9 +220,11 @@ BEFORE_AFTER = (
 REFACTOR = "REFACTOR_PLACEHOLDER"
 
 
-def against_old(path: str, rounds: int = 21) -> str:
+def against_old(path: str, rounds: int = 101) -> str:
     """Paired new/old ratios: the estimation package copied into ``path`` as
-    ``old_estimation`` (imports renamed) against the current one, interleaved."""
+    ``old_estimation`` (imports renamed) against the current one, in many short
+    interleaved rounds (2 ms batches); also the ratio of the fastest rounds, which a
+    loaded machine disturbs least."""
     sys.path.insert(0, path)
     from old_estimation import JacobianEstimator as Old  # type: ignore[import-not-found]
 
@@ -238,15 +240,18 @@ def against_old(path: str, rounds: int = 21) -> str:
                 who: _stepper(cls(J0, rho=rho, **kw), J, reads=panda)
                 for who, cls in (("old", Old), ("new", JacobianEstimator))
             }
-            t = interleaved(fns, rounds=rounds, warmup=3000)
+            t = interleaved(fns, rounds=rounds, warmup=3000, batch_s=0.002)
             shape = "Panda shape, with reads" if panda else f"n = {n}"
-            old, new = statistics.median(t["old"]), statistics.median(t["new"])
+            old, new = min(t["old"]), min(t["new"])
             rows.append(
                 f"| {shape} | {label} | {old * 1e6:.1f} µs | {new * 1e6:.1f} µs "
-                f"| {paired_ratio(t['new'], t['old']):.3f} |"
+                f"| {paired_ratio(t['new'], t['old']):.3f} | {new / old:.3f} |"
             )
             print(rows[-1], flush=True)
-    head = "| shape | case | before | after | paired after/before |\n|---|---|---:|---:|---:|"
+    head = (
+        "| shape | case | before (fastest round) | after (fastest round) "
+        "| paired after/before | fastest after/before |\n|---|---|---:|---:|---:|---:|"
+    )
     return head + "\n" + "\n".join(rows)
 
 

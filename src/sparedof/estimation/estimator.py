@@ -162,22 +162,8 @@ class JacobianEstimator:
         self._noise_slope2 = 0.0 if math.isinf(slope) else slope**2
         # with an estimated noise the clamp never goes below this, rad⁻²
         self._slope_floor = 0.0 if noise_px is not None else ESTIMATED_NOISE_D_FLOOR
-        acc = _slope(
-            "accumulate_slope", accumulate_slope, ACCUMULATE_SLOPE if with_detector else math.inf
-        )
-        if isinstance(accumulate_max, bool) or not (
-            isinstance(accumulate_max, (int, np.integer)) and accumulate_max >= 1
-        ):
-            raise ConfigurationError(
-                f"accumulate_max must be an integer >= 1 step, got {accumulate_max!r}"
-            )
-        given2 = 0.0 if noise_px is None else float(noise_px) ** 2
-        self._steps_in = StepFilter(
-            n,
-            m,
-            non_negative("dead_zone", dead_zone),
-            0.0 if math.isinf(acc) else 2.0 * given2 / acc**2,  # |ΣΔθ|² an update needs, rad²
-            int(accumulate_max),
+        self._steps_in = self._make_step_filter(
+            dead_zone, noise_px, accumulate_slope, accumulate_max, with_detector
         )
         # Ĵ and, with a detector, D (C stored unsymmetrised, error_covariance.py) stacked
         # as [Ĵ; D]: both take a rank-1 update with the gain as right factor, so one
@@ -218,6 +204,17 @@ class JacobianEstimator:
         det.bind(n)
         return det
 
+    def _make_step_filter(
+        self, dead_zone: Any, noise_px: Any, slope: Any, most: Any, with_detector: bool
+    ) -> StepFilter:
+        acc = _slope("accumulate_slope", slope, ACCUMULATE_SLOPE if with_detector else math.inf)
+        if isinstance(most, bool) or not (isinstance(most, (int, np.integer)) and most >= 1):
+            raise ConfigurationError(f"accumulate_max must be an integer >= 1 step, got {most!r}")
+        given2 = 0.0 if noise_px is None else float(noise_px) ** 2
+        # |ΣΔθ|² a summed update needs, rad² (0: no summing)
+        need = 0.0 if math.isinf(acc) else 2.0 * given2 / acc**2
+        return StepFilter(self._n, self._m, non_negative("dead_zone", dead_zone), need, int(most))
+
     def _make_noise(self, noise_px: Any, window: Any, floor_px: Any, online: bool) -> NoiseEstimate:
         if noise_px is not None:
             noise_px = non_negative("noise_px", noise_px)
@@ -233,6 +230,7 @@ class JacobianEstimator:
         """Views into the buffers (rebuilt after a copy: deepcopy does not keep views)."""
         m = self._m
         self._J = self._stacked[:m]  # the untruncated RLS estimate Ĵ
+        self._J_view = readonly(self._J.view())  # what a snapshot shows of it
         if self._error is not None:
             self._error.D = self._stacked[m:]
         self._e = self._v[:m]
@@ -242,7 +240,7 @@ class JacobianEstimator:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for name in ("_J", "_e", "_g", "_v_column", "_K_row"):
+        for name in ("_J", "_J_view", "_e", "_g", "_v_column", "_K_row"):
             state.pop(name, None)
         return state
 
@@ -331,14 +329,15 @@ class JacobianEstimator:
                 self._events.append(event)
 
     def snapshot(self) -> EstimateSnapshot:
-        """The read-only view of the estimator a detector sees (see its fields)."""
-        return EstimateSnapshot(
-            step=self._count,
-            J=readonly(self._J.copy()),
-            noise_variance=self._noise.variance(),
-            read_factor=self._covariance.factor,
-            read_excitation=self._excitation_matrix,
-            read_error_covariance=self._error_matrix,
+        """The read-only view of the estimator a detector sees (see its fields); its
+        arrays show the state at this call until the next update (copy to keep)."""
+        return EstimateSnapshot(  # fields in order: step, J, noise_variance, readers
+            self._count,
+            self._J_view,
+            self._noise.variance(),
+            self._covariance.factor,
+            self._excitation_matrix,
+            self._error_matrix,
         )
 
     def _excitation_matrix(self) -> np.ndarray:

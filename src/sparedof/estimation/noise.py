@@ -11,6 +11,8 @@ last ``window`` samples, corrected to the mean of a χ²_m (Wilson–Hilferty); 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 __all__ = ["NoiseEstimate"]
@@ -43,15 +45,25 @@ class NoiseEstimate:
         self._variance: float | None = None  # cached median, None: stale
         # the previous and current innovation, alternating rows, combined by one product
         self._pair = np.zeros((2, m))
+        self._pair_rows = list(self._pair)
         self._weights = (np.array([-1.0, 0.0]), np.array([0.0, -1.0]))  # by current row
         self._row = 0
         self._has_previous = False
         self._diff = np.empty(m)
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["_pair_rows"]  # views: a copy would not share the rows
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._pair_rows = list(self._pair)
+
     def record(self, e: np.ndarray, c: float) -> None:
         """Add the innovation e (m,), px, with c = 1 − K_{k−1}ᵀ Δθ_k."""
         row = self._row
-        self._pair[row] = e
+        np.copyto(self._pair_rows[row], e)
         if self._has_previous:
             w = self._weights[row]
             w[1 - row] = c

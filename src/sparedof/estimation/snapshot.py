@@ -25,15 +25,20 @@ __all__ = ["EstimateSnapshot"]
 class EstimateSnapshot:
     """The estimator's state at one check, read-only.
 
+    A snapshot is valid for the check that received it: its arrays are read-only
+    views of the estimator's state, which the next update changes (copy what you
+    keep). Built by the estimator; detectors only read it.
+
     Eager fields:
         step: accepted updates so far (the check's time stamp).
-        J: (m, n) the untruncated RLS estimate Ĵ, task units per rad (px/rad), a
-            read-only copy (not truncated by a latched redundancy).
+        J: (m, n) the untruncated RLS estimate Ĵ, task units per rad (px/rad),
+            read-only (not truncated by a latched redundancy).
         noise_variance: σ̂², the sensor noise on x per coordinate, px² (0: none or
             not yet known; then every uncertainty is 0 and detection is noise-free).
+        read_factor, read_excitation, read_error_covariance: the estimator's readers
+            behind the lazy fields (not for detectors).
 
-    Lazy fields (read from the estimator when first accessed, then kept; read them
-    during the check that received the snapshot): :attr:`pivots`, :attr:`U`,
+    Lazy fields (read when first accessed, then kept): :attr:`pivots`, :attr:`U`,
     :attr:`excitation`, :attr:`error_covariance`.
     """
 
