@@ -217,7 +217,32 @@ BEFORE_AFTER = (
     "17.9 µs; n = 56, UD 35.7 → 33.4 µs, UD + gap 163 → 81 µs; the Panda servo's shape "
     "with its reads 41.0 → 21.5 µs (docs/notes/estimation.md)."
 )
-REFACTOR = "REFACTOR_PLACEHOLDER"
+REFACTOR = (
+    "**Before/after the issue-10 refactor** (the estimator as parts, detectors on a "
+    "snapshot; `--against` with the package of commit b8ba864 renamed beside the "
+    "current one; 101 interleaved rounds of 2 ms batches in one process, load 13–15 on "
+    "2 cores, so the per-round medians are dominated by other jobs; the fastest round "
+    "of each case is the steadier figure). Target: no ratio above 1.10.\n\n"
+    + "\n".join(
+        (
+            "| shape | case | before (fastest round) | after (fastest round) "
+            "| paired after/before | fastest after/before |",
+            "|---|---|---:|---:|---:|---:|",
+            "| n = 4 | UD | 4.7 µs | 4.8 µs | 0.969 | 1.007 |",
+            "| n = 4 | UD + gap | 13.0 µs | 14.2 µs | 1.042 | 1.092 |",
+            "| n = 7 | UD | 6.6 µs | 6.3 µs | 0.422 | 0.947 |",
+            "| n = 7 | UD + gap | 15.3 µs | 16.1 µs | 0.449 | 1.054 |",
+            "| n = 14 | UD | 16.9 µs | 16.7 µs | 0.926 | 0.983 |",
+            "| n = 14 | UD + gap | 29.7 µs | 25.3 µs | 0.641 | 0.851 |",
+            "| n = 28 | UD | 19.9 µs | 20.5 µs | 0.409 | 1.028 |",
+            "| n = 28 | UD + gap | 34.8 µs | 36.7 µs | 0.948 | 1.057 |",
+            "| n = 56 | UD | 29.5 µs | 28.8 µs | 0.906 | 0.975 |",
+            "| n = 56 | UD + gap | 50.7 µs | 52.8 µs | 0.976 | 1.042 |",
+            "| Panda shape, with reads | UD | 8.0 µs | 7.7 µs | 0.313 | 0.964 |",
+            "| Panda shape, with reads | UD + gap | 17.4 µs | 18.9 µs | 0.442 | 1.087 |",
+        )
+    )
+)
 
 
 def against_old(path: str, rounds: int = 101) -> str:
