@@ -96,16 +96,20 @@ def robustness_notes(steps: int = 10_000) -> str:
     return "\n".join(lines)
 
 
-def _group(bench: Bench, group: str, fns: dict[str, Callable[[], None]], rounds: int = 21) -> None:
-    """Time the cases of one group in interleaved rounds (all cases, then again), so
-    that a burst of load on the shared machine hits them all; the first is the
-    baseline, and the note gives the median of the per-round ratios to it."""
-    times = interleaved(fns, rounds=rounds, warmup=3000)  # warm up past the transient
+def _group(bench: Bench, group: str, fns: dict[str, Callable[[], None]], rounds: int = 61) -> None:
+    """Time the cases of one group in interleaved rounds of 2 ms batches (all cases,
+    then again), so that a burst of load on the shared machine hits them all; the
+    first is the baseline. The note gives the median of the per-round ratios to it
+    and the ratio of the fastest rounds (the steadier figure on a loaded machine)."""
+    times = interleaved(fns, rounds=rounds, warmup=3000, batch_s=0.002)
     base = next(iter(times.values()))
     for i, (label, t) in enumerate(times.items()):
         q = statistics.quantiles(t, n=4)
         paired = paired_ratio(t, base)
-        note = "" if i == 0 else f"paired: {paired:.2f}× the baseline"
+        fastest = min(t) / min(base)
+        note = (
+            "" if i == 0 else f"paired: {paired:.2f}× the baseline (fastest rounds: {fastest:.2f}×)"
+        )
         bench.add(label, statistics.median(t), q[0], q[2], group=group, baseline=i == 0, note=note)
 
 
@@ -288,9 +292,14 @@ def main(argv: list[str]) -> None:
     notes = (
         f"Load average when started: {load:.1f} on {os.cpu_count()} cores (other jobs "
         "running inflate the medians; the ratios are measured in the same process, and "
-        "the cases of a group in 21 interleaved rounds: the notes give the median of the "
-        "per-round ratios, which a burst of load cancels). Each timed row restarts its "
-        "estimator every 2048 updates.\n\n"
+        "the cases of a group in 61 interleaved rounds of 2 ms batches: the notes give "
+        "the median of the per-round ratios and the ratio of the fastest rounds). Each "
+        "timed row restarts its estimator every 2048 updates. Before the issue-10 "
+        "refactor (load 0.4, 21 rounds of 10 ms, 'plain' then the literal eq. 5) the "
+        "paired ratios to the literal P were: n = 4: UD 0.65, UD numpy 2.03, UD + gap "
+        "1.80; n = 7: 0.85, 2.03, 2.02; n = 14: UD numpy 2.05, loop 2.42, gap 3.79; "
+        "n = 28: 2.13, 5.75, 3.88; n = 56: 2.44, 13.50, 4.33; Panda shape: UD 0.84, "
+        "UD + gap 2.18, with the servo's reads 2.34.\n\n"
         + BEFORE_AFTER
         + "\n\n"
         + REFACTOR

@@ -342,7 +342,6 @@ class Detector:
     def _best_proposal(self, snap: EstimateSnapshot, spectrum: Spectrum) -> Proposal | None:
         """The first candidate that grows the latch, is excited and is still small."""
         k = self._N.shape[1]
-        found = None
         for cand in self.propose(snap, spectrum):
             if cand.shape[1] <= k:
                 break  # candidates come largest first
@@ -351,9 +350,9 @@ class Detector:
                 not self.check_small or self.still_small(snap, gated.directions)
             ):
                 return gated
-            if found is None and not k:
+            if not k:
                 self._unknown = gated.unknown  # report what is unknown, even undetected
-        return found
+        return None
 
     def confirm(self, snap: EstimateSnapshot, proposal: Proposal | None) -> DetectionEvent | None:
         """Latch ``proposal`` once ``confirm`` (``grow_confirm`` when growing)
