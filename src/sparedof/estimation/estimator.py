@@ -170,7 +170,10 @@ class JacobianEstimator:
         # product [Ĵ; D] Δθ and one rank-1 product do both
         self._stacked = np.zeros((m + (n if with_detector else 0), n))
         self._stacked[:m] = J
-        self._v = np.empty(m + (n if with_detector else 0))  # [Ĵ Δθ; D Δθ], then [e; g]
+        # [Ĵ Δθ; D Δθ], then [e; g], in two rows used in turn: the last innovation stays
+        # for the noise estimate, which reads both rows in place
+        self._v_pair = np.zeros((2, m + (n if with_detector else 0)))
+        self._row = 0
         self._dstacked = np.empty_like(self._stacked)
         self._excitation = ExcitationMeter(n) if with_detector else None
         self._error = ErrorCovariance(n, self._stacked[m:]) if with_detector else None
@@ -233,14 +236,17 @@ class JacobianEstimator:
         self._J_view = readonly(self._J.view())  # what a snapshot shows of it
         if self._error is not None:
             self._error.D = self._stacked[m:]
-        self._e = self._v[:m]
-        self._g = self._v[m:]
-        self._v_column = self._v.reshape(-1, 1)
+        rows = list(self._v_pair)
+        self._v_rows = rows
+        self._e_rows = [v[:m] for v in rows]
+        self._g_rows = [v[m:] for v in rows]
+        self._v_columns = [v.reshape(-1, 1) for v in rows]
+        self._noise.share(self._v_pair[:, :m])
         self._K_row = self._covariance.gain.reshape(1, self._n)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for name in ("_J", "_J_view", "_e", "_g", "_v_column", "_K_row"):
+        for name in ("_J", "_J_view", "_v_rows", "_e_rows", "_g_rows", "_v_columns", "_K_row"):
             state.pop(name, None)
         return state
 
@@ -292,21 +298,26 @@ class JacobianEstimator:
             if var > 0.0:
                 d_max = min(d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
         self._covariance.update(h, d_max)  # eq. (5): K = P Δθ / (ρ + Δθᵀ P Δθ), P ← P(k)
-        v = self._v
-        self._stacked.dot(h, out=v)  # [Ĵ Δθ; D Δθ]
-        e = self._e
+        row = self._row
+        self._stacked.dot(h, out=self._v_rows[row])  # [Ĵ Δθ; D Δθ]
+        e = self._e_rows[row]
         np.subtract(y, e, out=e)  # the innovation e = Δx − Ĵ Δθ
         if self._error is not None:
-            self._error.left_factor(h, K, self._g)  # D Δθ → g, C's update D ← D + g Kᵀ
+            self._error.left_factor(h, K, self._g_rows[row])  # D Δθ → g: D ← D + g Kᵀ
         # eq. (4), Ĵ ← Ĵ + e Kᵀ, and D ← D + g Kᵀ, as one (m+n, 1)·(1, n) product
-        self._v_column.dot(self._K_row, out=self._dstacked)
+        self._v_columns[row].dot(self._K_row, out=self._dstacked)
         np.add(self._stacked, self._dstacked, out=self._stacked)
         if noise.online:
-            noise.record(e, c)
+            noise.record_shared(row, c)
+            self._row = 1 - row
         self._count += 1
         self._J_read = self._sv_read = None
-        if self._detector is not None:
-            self._detect(h, hh)
+
+        det = self._detector
+        if det is not None and self._excitation is not None:
+            self._excitation.add(h, 1.0 / math.sqrt(hh))
+            if self._observe_always or not self._count % det.refresh:
+                self._check(det)
         return True
 
     def _refuse(self, h: np.ndarray, y: np.ndarray, hh: float, yy: float) -> None:
@@ -315,18 +326,13 @@ class JacobianEstimator:
         as_vector("dx", y, self._m)
         raise NonFiniteError(f"dtheta or dx too large (|dtheta|² = {hh}, |dx|² = {yy} overflow)")
 
-    def _detect(self, h: np.ndarray, hh: float) -> None:
-        """Count the update's direction in E; on a check, show the detector a snapshot."""
-        det, meter = self._detector, self._excitation
-        if det is None or meter is None:
-            return
-        meter.add(h, 1.0 / math.sqrt(hh))
-        if self._observe_always or not self._count % det.refresh:
-            event = det.observe(self.snapshot())
-            if det.directions is not self._N_source:
-                self._set_N(det.directions)
-            if event is not None:
-                self._events.append(event)
+    def _check(self, det: Detector) -> None:
+        """Show the detector a snapshot; take its latched directions and event."""
+        event = det.observe(self.snapshot())
+        if det.directions is not self._N_source:
+            self._set_N(det.directions)
+        if event is not None:
+            self._events.append(event)
 
     def snapshot(self) -> EstimateSnapshot:
         """The read-only view of the estimator a detector sees (see its fields); its

@@ -60,10 +60,21 @@ class NoiseEstimate:
         self.__dict__.update(state)
         self._pair_rows = list(self._pair)
 
+    def share(self, innovations: np.ndarray) -> None:
+        """Read the innovations from ``innovations`` (2, m) in place (the estimator's
+        rows, written in turn) instead of copying them (see :meth:`record_shared`)."""
+        self._pair = innovations
+        self._pair_rows = list(innovations)
+
     def record(self, e: np.ndarray, c: float) -> None:
         """Add the innovation e (m,), px, with c = 1 − K_{k−1}ᵀ Δθ_k."""
         row = self._row
         np.copyto(self._pair_rows[row], e)
+        self.record_shared(row, c)
+
+    def record_shared(self, row: int, c: float) -> None:
+        """Add the innovation already in row ``row`` of the shared pair (the other row
+        holds the previous one), with c = 1 − K_{k−1}ᵀ Δθ_k."""
         if self._has_previous:
             w = self._weights[row]
             w[1 - row] = c
