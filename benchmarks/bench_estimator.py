@@ -224,7 +224,7 @@ BEFORE_AFTER = (
 REFACTOR = (
     "**Before/after the issue-10 refactor** (the estimator as parts, detectors on a "
     "snapshot; `--against` with the package of commit b8ba864 renamed beside the "
-    "current one; 101 interleaved rounds of 2 ms batches in one process, load 13–15 on "
+    "current one; 101 interleaved rounds of 2 ms batches in one process, load 15–20 on "
     "2 cores, so the per-round medians are dominated by other jobs; the fastest round "
     "of each case is the steadier figure). Target: no ratio above 1.10.\n\n"
     + "\n".join(
@@ -232,18 +232,18 @@ REFACTOR = (
             "| shape | case | before (fastest round) | after (fastest round) "
             "| paired after/before | fastest after/before |",
             "|---|---|---:|---:|---:|---:|",
-            "| n = 4 | UD | 4.7 µs | 4.8 µs | 0.969 | 1.007 |",
-            "| n = 4 | UD + gap | 13.0 µs | 14.2 µs | 1.042 | 1.092 |",
-            "| n = 7 | UD | 6.6 µs | 6.3 µs | 0.422 | 0.947 |",
-            "| n = 7 | UD + gap | 15.3 µs | 16.1 µs | 0.449 | 1.054 |",
-            "| n = 14 | UD | 16.9 µs | 16.7 µs | 0.926 | 0.983 |",
-            "| n = 14 | UD + gap | 29.7 µs | 25.3 µs | 0.641 | 0.851 |",
-            "| n = 28 | UD | 19.9 µs | 20.5 µs | 0.409 | 1.028 |",
-            "| n = 28 | UD + gap | 34.8 µs | 36.7 µs | 0.948 | 1.057 |",
-            "| n = 56 | UD | 29.5 µs | 28.8 µs | 0.906 | 0.975 |",
-            "| n = 56 | UD + gap | 50.7 µs | 52.8 µs | 0.976 | 1.042 |",
-            "| Panda shape, with reads | UD | 8.0 µs | 7.7 µs | 0.313 | 0.964 |",
-            "| Panda shape, with reads | UD + gap | 17.4 µs | 18.9 µs | 0.442 | 1.087 |",
+            "| n = 4 | UD | 4.8 µs | 4.8 µs | 0.883 | 0.986 |",
+            "| n = 4 | UD + gap | 13.0 µs | 14.0 µs | 0.990 | 1.073 |",
+            "| n = 7 | UD | 6.4 µs | 6.2 µs | 1.179 | 0.967 |",
+            "| n = 7 | UD + gap | 14.9 µs | 15.8 µs | 3.515 | 1.062 |",
+            "| n = 14 | UD | 16.4 µs | 16.5 µs | 0.814 | 1.006 |",
+            "| n = 14 | UD + gap | 29.5 µs | 31.0 µs | 0.917 | 1.050 |",
+            "| n = 28 | UD | 19.3 µs | 19.1 µs | 0.866 | 0.987 |",
+            "| n = 28 | UD + gap | 34.8 µs | 35.2 µs | 1.768 | 1.013 |",
+            "| n = 56 | UD | 30.1 µs | 29.6 µs | 0.806 | 0.984 |",
+            "| n = 56 | UD + gap | 48.5 µs | 43.0 µs | 0.248 | 0.888 |",
+            "| Panda shape, with reads | UD | 7.8 µs | 7.8 µs | 0.669 | 0.999 |",
+            "| Panda shape, with reads | UD + gap | 19.3 µs | 20.1 µs | 0.750 | 1.045 |",
         )
     )
 )
