@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sparedof.errors import LogFormatError, NameNotFound, ShapeError
+from sparedof.errors import ConfigurationError, LogFormatError, NameNotFound, ShapeError
 from sparedof.log import Detection, Log, LogRecorder
 
 
@@ -46,7 +46,7 @@ def test_round_trip(tmp_path: Path) -> None:
 def test_failed_save_leaves_no_file(tmp_path: Path) -> None:
     log = _recorded()
     log.meta["bad"] = object()  # not JSON-serialisable: the save fails before any write
-    with pytest.raises(TypeError):
+    with pytest.raises(ConfigurationError, match="object"):
         log.save(tmp_path / "run.npz")
     assert list(tmp_path.iterdir()) == []
 

@@ -130,6 +130,22 @@ class ScenarioError(SparedofError):
     """A scenario file in tasks/ is malformed or a parameter value is invalid."""
 
 
+class OutputError(SparedofError, OSError):
+    """An output path cannot be written: a file or folder in the way, no permission,
+    a read-only file system, no free space. The message names the path and the cause.
+
+    Attributes:
+        path: the path that could not be written (None if unknown).
+    """
+
+    def __init__(self, message: str, path: Any = None) -> None:
+        super().__init__(message)
+        self.path = path
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
 def check_shape(name: str, array: Any, shape: tuple[int | None, ...]) -> None:
     """Raise :class:`ShapeError` unless ``array.shape`` matches ``shape``.
 

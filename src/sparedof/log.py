@@ -13,16 +13,14 @@ holding
   ``version`` (1), ``joint_names``, ``detections`` (task, step, t, kind, k per event)
   and ``meta`` (free-form: scenario, parameters, robot, cameras ...).
 
-Saving is atomic: the archive is written to a temporary file in the target's
-folder, flushed to disk, then renamed over the final name, so a crash mid-save
-never leaves a half-written file under that name.
+Saving goes through :mod:`sparedof.atomic` (temporary file, fsync, rename), so a
+crash mid-save never leaves a half-written file under the final name.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.atomic import atomic_open, to_json
 from sparedof.errors import LogFormatError, NameNotFound, ShapeError
 
 FORMAT = "sparedof-log"
@@ -142,22 +141,10 @@ class Log:
             ],
             "meta": self.meta,
         }
-        blob = json.dumps(header, default=_json_default).encode()
+        blob = to_json(header).encode()
         arrays["meta.json"] = np.frombuffer(blob, dtype=np.uint8)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-                fh.flush()
-                os.fsync(fh.fileno())
-            # mkstemp creates the file 0600; give the run file the usual mode (umask applies)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_open(path, "wb") as fh:
+            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
         return path
 
     @classmethod
@@ -288,13 +275,3 @@ class LogRecorder:
             joint_names=self.joint_names,
             meta=self.meta,
         )
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"cannot store {type(obj).__name__} in a log's meta")

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.atomic import atomic_open
 from sparedof.errors import LogFormatError, NameNotFound
 
 __all__ = ["image_plane_figure", "image_plane_png", "servo_task"]
@@ -132,6 +133,6 @@ def image_plane_png(
     """Write :func:`image_plane_figure` as a PNG file. Returns the path written."""
     fig = image_plane_figure(log, task, cameras)
     out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, format="png")
+    with atomic_open(out, "wb") as fh:
+        fig.savefig(fh, format="png")
     return out

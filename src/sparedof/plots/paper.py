@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.atomic import atomic_open
 from sparedof.log import Log
 
 __all__ = ["detection_figure", "fig2", "fig3", "paper_figures"]
@@ -187,7 +188,8 @@ def paper_figures(
 
 
 def _save(fig: Any, path: Path) -> Path:
+    """Save ``fig`` atomically (:mod:`sparedof.atomic`), in the format of the suffix."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, format=path.suffix.lstrip(".") or "png")
     return path

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.atomic import write_text
 from sparedof.errors import ConfigurationError, LogFormatError
 from sparedof.viz import scene
 
@@ -503,20 +503,7 @@ def write_html(
     title = f"sparedof playback: {log.meta.get('scenario', Path(path).stem)}"
     picture = image_plane_bytes(log) if image_plane else None
     text = page(pb, title=title, autoplay=autoplay, image_png=picture)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # a page to share: readable like any file written with open()
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return out
+    return write_text(path, text)
 
 
 def read_page_data(html: str) -> Mapping[str, Any]:
