@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -87,3 +88,107 @@ def test_saved_file_has_the_usual_mode(tmp_path: Path) -> None:
     finally:
         os.umask(umask)
     assert path.stat().st_mode & 0o777 == 0o644
+
+
+def _zip_member_offsets(path: Path) -> dict[str, tuple[int, int]]:
+    """(start, size) of each member's compressed bytes in the archive."""
+    import zipfile
+
+    out = {}
+    with zipfile.ZipFile(path) as zf:
+        for info in zf.infolist():
+            with path.open("rb") as fh:
+                fh.seek(info.header_offset + 26)
+                name_len, extra_len = np.frombuffer(fh.read(4), dtype="<u2")
+            start = info.header_offset + 30 + int(name_len) + int(extra_len)
+            out[info.filename] = (start, info.compress_size)
+    return out
+
+
+def _rewrite_member(src: Path, dst: Path, member: str, data: bytes | None) -> None:
+    """Copy an archive, replacing (or with None dropping) one member, stored raw."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for info in zin.infolist():
+            if info.filename != member:
+                zout.writestr(info.filename, zin.read(info.filename))
+            elif data is not None:
+                zout.writestr(member, data)
+
+
+def _npy(a: np.ndarray, allow_pickle: bool = False) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, a, allow_pickle=allow_pickle)
+    return buf.getvalue()
+
+
+DAMAGES = [
+    "flipped-array-bytes", "flipped-meta-bytes", "truncated-file", "truncated-meta",
+    "non-utf8-meta", "missing-q", "missing-detection", "text-renamed", "pickled-array",
+    "empty-file", "wrong-shape-command", "meta-not-object", "bad-detection-event",
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("damage", DAMAGES)
+def test_damaged_files_are_one_clear_error(tmp_path: Path, damage: str) -> None:
+    good = _recorded().save(tmp_path / "good.npz")
+    bad = tmp_path / "bad.npz"
+    raw = good.read_bytes()
+    offsets = _zip_member_offsets(good)
+    assert Log.load(good).meta == {"case": 2}  # the good one loads
+    text = '{"format": "sparedof-log", "version": 1, "joint_names": ["a", "b", "c"]'
+    if damage.startswith("flipped"):
+        member = "q.npy" if damage == "flipped-array-bytes" else "meta.json.npy"
+        start, size = offsets[member]
+        mid = start + size // 2
+        bad.write_bytes(raw[:mid] + bytes([raw[mid] ^ 0xFF]) + raw[mid + 1 :])
+    elif damage == "truncated-file":
+        bad.write_bytes(raw[: len(raw) * 2 // 3])
+    elif damage == "truncated-meta":
+        blob = np.frombuffer(text.encode()[:-20], dtype=np.uint8)
+        _rewrite_member(good, bad, "meta.json.npy", _npy(blob))
+    elif damage == "non-utf8-meta":
+        blob = np.frombuffer(b'{"format": "\xff\xfe"}', dtype=np.uint8)
+        _rewrite_member(good, bad, "meta.json.npy", _npy(blob))
+    elif damage == "missing-q":
+        _rewrite_member(good, bad, "q.npy", None)
+    elif damage == "missing-detection":
+        _rewrite_member(good, bad, "detection/0.npy", None)
+    elif damage == "text-renamed":
+        bad.write_text("t,q\n0,1\n")
+    elif damage == "pickled-array":
+        _rewrite_member(good, bad, "t.npy", _npy(np.array([{"x": 1}], dtype=object), True))
+    elif damage == "empty-file":
+        bad.write_bytes(b"")
+    elif damage == "wrong-shape-command":
+        _rewrite_member(good, bad, "command.npy", _npy(np.zeros((3, 3))))
+    elif damage in ("meta-not-object", "bad-detection-event"):
+        full = json.loads(_meta_text(good))
+        if damage == "meta-not-object":
+            full["meta"] = [1, 2]
+        else:
+            full["detections"][0]["kind"] = "explode"
+        blob = np.frombuffer(json.dumps(full).encode(), dtype=np.uint8)
+        _rewrite_member(good, bad, "meta.json.npy", _npy(blob))
+    with pytest.raises(LogFormatError) as err:
+        Log.load(bad)
+    message = str(err.value)
+    assert "bad.npz" in message and "\n" not in message
+    assert "pickle" not in message  # never suggests unpickling
+    assert good.read_bytes() == raw  # the good file is untouched
+
+
+def _meta_text(path: Path) -> str:
+    with np.load(path) as archive:
+        return archive["meta.json"].tobytes().decode()
+
+
+def test_meta_that_is_not_json_is_a_typed_error(tmp_path: Path) -> None:
+    log = _recorded()
+    log.meta["when"] = 1 + 2j
+    with pytest.raises(ConfigurationError, match="complex"):
+        log.save(tmp_path / "run.npz")
+    assert list(tmp_path.iterdir()) == []

@@ -7,8 +7,11 @@ is instant.
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -57,16 +60,60 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     from sparedof.errors import SparedofError
 
+    previous = _terminate_like_ctrl_c()
     try:
         from sparedof import commands
 
         return int(getattr(commands, f"cmd_{args.command}")(args))
     except SparedofError as exc:
-        print(f"sparedof: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(f"error: {_one_line(exc)}", 2)
     except KeyboardInterrupt:
-        print("sparedof: interrupted", file=sys.stderr)
-        return 130
+        return _fail("interrupted", 130)
+    except _Terminated:
+        return _fail("terminated", 128 + signal.SIGTERM)
+    except OSError as exc:  # a file the user named could not be read or written
+        where = f"{exc.filename!r}: " if getattr(exc, "filename", None) else ""
+        return _fail(f"error: {where}{exc.strerror or _one_line(exc)}", 2)
+    except Exception as exc:
+        if os.environ.get("SPAREDOF_DEBUG"):
+            raise
+        return _fail(
+            f"internal error: {type(exc).__name__}: {_one_line(exc)} "
+            "(please report it; SPAREDOF_DEBUG=1 shows the traceback)",
+            1,
+        )
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised like Ctrl-C so that partial files are cleaned up on the way out."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise _Terminated()
+
+
+def _terminate_like_ctrl_c() -> Any:
+    """Turn SIGTERM into :class:`_Terminated` (main thread only). Returns the old handler."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    if signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        return None
+    return signal.signal(signal.SIGTERM, _on_sigterm)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def _fail(message: str, status: int) -> int:
+    print(f"sparedof: {message}", file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -10,7 +10,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from sparedof.errors import NameNotFound, ScenarioError, SparedofError
+from sparedof.errors import NameNotFound, OutputError, ScenarioError, SparedofError
+
+# what ``sparedof paper`` writes (two runs, figures, the page), rounded up, bytes
+PAPER_OUTPUT_BYTES = 32 << 20
 
 
 def _write_json(path: Path, data: Any) -> Path:
@@ -30,7 +33,7 @@ def _execute(
     viz: bool = False,
 ) -> tuple[dict[str, Any], list[Path]]:
     """Build and run every run of a scenario file; save what was asked. Returns (summary, files)."""
-    from sparedof.report import format_table, summarize
+    from sparedof.report import summarize
     from sparedof.scenario import load_scenario
 
     sf = load_scenario(scenario_path)
@@ -51,9 +54,41 @@ def _execute(
         summary[name]["scenario"] = scenario.name
         if sf.report is not None:
             summary[name]["report"] = sf.report(logs[name])
+    try:
+        written = _save_outputs(sf, logs, summary, out, json_path, playback)
+    except OutputError as exc:
+        if not quiet:  # what was computed is shown, and saved elsewhere
+            _print_results(scenario.name, sf, summary, [])
+        raise OutputError(f"{exc}; {_rescue(logs, summary)}", path=exc.path) from None
+    if not quiet:
+        _print_results(scenario.name, sf, summary, written)
+    return summary, written
+
+
+def _print_results(name: str, sf: Any, summary: dict[str, Any], written: list[Path]) -> None:
+    from sparedof.report import format_table
+
+    print(f"{name}: {sf.description}")
+    print(format_table(summary))
+    if sf.format_report is not None:
+        for run in summary:
+            if "report" in summary[run]:
+                print(sf.format_report(run, summary[run]["report"]))
+    for p in written:
+        print(f"wrote {p}")
+
+
+def _save_outputs(
+    sf: Any,
+    logs: Mapping[str, Any],
+    summary: dict[str, Any],
+    out: Path | None,
+    json_path: Path | None,
+    playback: Sequence[str],
+) -> list[Path]:
+    """Write the runs, the summary, the figures and the page that were asked for."""
     written: list[Path] = []
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
         for name, log in logs.items():
             written.append(log.save(out / f"{name}.npz"))
         written.append(_write_json(out / "summary.json", summary))
@@ -65,16 +100,31 @@ def _execute(
             written.append(_playback(logs[name], out / "playback.html"))
     if json_path is not None:
         written.append(_write_json(json_path, summary))
-    if not quiet:
-        print(f"{scenario.name}: {sf.description}")
-        print(format_table(summary))
-        if sf.format_report is not None:
-            for name in summary:
-                if "report" in summary[name]:
-                    print(sf.format_report(name, summary[name]["report"]))
-        for p in written:
-            print(f"wrote {p}")
-    return summary, written
+    return written
+
+
+def _rescue(logs: Mapping[str, Any], summary: dict[str, Any]) -> str:
+    """Save the runs and the summary in a new temporary folder; says where (or that it failed)."""
+    import tempfile
+
+    try:
+        folder = Path(tempfile.mkdtemp(prefix="sparedof-rescue-"))
+        for name, log in logs.items():
+            log.save(folder / f"{name}.npz")
+        _write_json(folder / "summary.json", summary)
+    except OSError as exc:  # OutputError included
+        return f"the results could not be saved elsewhere either ({exc})"
+    return f"the runs and summary.json were saved to {folder} instead"
+
+
+def check_outputs(out: Path | None, json_path: Path | None, need_bytes: int = 0) -> None:
+    """Validate the output folder and the summary file before any work (OutputError)."""
+    from sparedof.atomic import check_output_dir, check_output_file
+
+    if json_path is not None:
+        check_output_file(json_path, what="--json file")
+    if out is not None:
+        check_output_dir(out, need_bytes=need_bytes, what="--out folder")
 
 
 def _playback(log: Any, path: Path) -> Path:
@@ -90,6 +140,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
     path = find_task_file("paper_4dof.py")
     quiet = bool(getattr(args, "quiet", False))
+    check_outputs(Path(args.out), None, need_bytes=PAPER_OUTPUT_BYTES)
     t0 = time.perf_counter()
     _execute(path, {"case": "both"}, Path(args.out), None, quiet, playback=("case2",))
     if not quiet:
@@ -107,6 +158,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides = parse_assignments(args.param or [])
     out = Path(args.out) if args.out else None
     json_path = Path(args.json) if args.json else None
+    check_outputs(out, json_path)
     _execute(path, overrides, out, json_path, bool(args.quiet), viz=bool(args.viz))
     return 0
 

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -149,48 +151,131 @@ class Log:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Log:
-        """Read a log written by :meth:`save`. Raises ``LogFormatError`` on a foreign file."""
+        """Read a log written by :meth:`save`. Nothing is unpickled.
+
+        Raises:
+            LogFormatError: the file is missing, not a zip archive, damaged (flipped or
+                missing bytes), not a sparedof log, of another version, or its meta.json
+                or arrays are missing or inconsistent. The message names the file and
+                the reason.
+        """
         path = Path(path)
         if not path.is_file():
             raise LogFormatError(f"no such run file: {str(path)!r}")
         try:
-            archive = np.load(path, allow_pickle=False)
-        except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError ...
-            raise LogFormatError(f"{str(path)!r} is not a sparedof log: {exc}") from exc
-        with archive:
-            if "meta.json" not in archive.files:
-                raise LogFormatError(f"{str(path)!r} is not a sparedof log (no meta.json)")
-            header = json.loads(archive["meta.json"].tobytes().decode())
-            if header.get("format") != FORMAT:
-                raise LogFormatError(f"{str(path)!r} is not a sparedof log")
-            if header.get("version") != VERSION:
-                raise LogFormatError(
-                    f"{str(path)!r} has log version {header.get('version')}, expected {VERSION}"
-                )
-            tasks: dict[str, dict[str, np.ndarray]] = {}
-            for key in archive.files:
-                if key.startswith("task/"):
-                    _, name, quantity = key.split("/", 2)
-                    tasks.setdefault(name, {})[quantity] = archive[key]
-            detections = [
-                Detection(
-                    task=d["task"],
-                    step=int(d["step"]),
-                    t=float(d["t"]),
-                    kind=d["kind"],
-                    directions=archive[f"detection/{i}"],
-                )
-                for i, d in enumerate(header["detections"])
-            ]
-            return cls(
-                t=archive["t"],
-                q=archive["q"],
-                command=archive["command"],
-                tasks=tasks,
-                detections=detections,
-                joint_names=list(header["joint_names"]),
-                meta=header["meta"],
-            )
+            with path.open("rb") as fh:
+                magic = fh.read(4)
+        except OSError as exc:
+            raise LogFormatError(f"cannot read {str(path)!r}: {exc.strerror}") from None
+        if magic not in (b"PK\x03\x04", b"PK\x05\x06"):
+            raise LogFormatError(f"{str(path)!r} is not a sparedof log: not a .npz (zip) archive")
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                return _read_archive(cls, archive, path)
+        except LogFormatError:
+            raise
+        except (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
+            if "pickle" in str(exc):  # numpy's wording would suggest allow_pickle=True
+                raise _bad(path, "it holds Python objects, which sparedof never loads") from None
+            kind = "zlib error" if isinstance(exc, zlib.error) else type(exc).__name__
+            raise LogFormatError(
+                f"{str(path)!r} is damaged: {kind}: {' '.join(str(exc).split())}"
+            ) from None
+
+
+def _bad(path: Path, reason: str) -> LogFormatError:
+    return LogFormatError(f"{str(path)!r} is not a valid sparedof log: {reason}")
+
+
+def _header(archive: Any, path: Path) -> dict[str, Any]:
+    """meta.json of an archive, decoded and checked (format, version, field types)."""
+    if "meta.json" not in archive.files:
+        raise LogFormatError(f"{str(path)!r} is not a sparedof log (no meta.json)")
+    raw = archive["meta.json"]
+    if raw.dtype != np.uint8 or raw.ndim != 1:
+        raise _bad(path, f"meta.json is a {raw.dtype} array of shape {raw.shape}, not bytes")
+    try:
+        header = json.loads(raw.tobytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise _bad(path, f"meta.json is not UTF-8 text (byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
+        raise _bad(
+            path, f"meta.json is not valid JSON (truncated?): {exc.msg} at {exc.pos}"
+        ) from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise LogFormatError(f"{str(path)!r} is not a sparedof log")
+    if header.get("version") != VERSION:
+        raise LogFormatError(
+            f"{str(path)!r} has log version {header.get('version')}, expected {VERSION}"
+        )
+    names = header.get("joint_names")
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise _bad(path, "meta.json's joint_names is not a list of names")
+    if not isinstance(header.get("detections"), list):
+        raise _bad(path, "meta.json's detections is not a list")
+    if not isinstance(header.get("meta"), dict):
+        raise _bad(path, "meta.json's meta is not an object")
+    return header
+
+
+def _array(archive: Any, key: str, path: Path, shape: tuple[int | None, ...]) -> np.ndarray:
+    """One numeric array of the archive, of ``shape`` (None: any length on that axis)."""
+    if key not in archive.files:
+        raise _bad(path, f"the array {key!r} is missing")
+    a = archive[key]
+    if a.dtype.kind not in "biuf":
+        raise _bad(path, f"the array {key!r} holds {a.dtype}, not numbers")
+    wrong = [s is not None and s != d for s, d in zip(shape, a.shape, strict=False)]
+    if a.ndim != len(shape) or any(wrong):
+        want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+        raise _bad(path, f"the array {key!r} has shape {a.shape}, expected {want}")
+    return np.asarray(a)
+
+
+def _detections(archive: Any, header: dict[str, Any], path: Path, n: int) -> list[Detection]:
+    events = []
+    for i, d in enumerate(header["detections"]):
+        ok = (
+            isinstance(d, dict)
+            and isinstance(d.get("task"), str)
+            and isinstance(d.get("step"), int)
+            and isinstance(d.get("t"), (int, float))
+            and d.get("kind") in ("detect", "release")
+        )
+        if not ok:
+            raise _bad(path, f"detection event {i} in meta.json is malformed: {d!r:.80}")
+        directions = _array(archive, f"detection/{i}", path, (n, None))
+        events.append(Detection(d["task"], d["step"], float(d["t"]), d["kind"], directions))
+    return events
+
+
+def _read_archive(cls: type[Log], archive: Any, path: Path) -> Log:
+    header = _header(archive, path)
+    t = _array(archive, "t", path, (None,))
+    k = t.shape[0]
+    n = len(header["joint_names"]) or None  # a log may leave its joints unnamed
+    q = _array(archive, "q", path, (k, n))
+    n = q.shape[1]
+    command = _array(archive, "command", path, (k, n))
+    tasks: dict[str, dict[str, np.ndarray]] = {}
+    for key in archive.files:
+        if key.startswith("task/"):
+            parts = key.split("/", 2)
+            if len(parts) != 3 or not parts[1] or not parts[2]:
+                raise _bad(path, f"array name {key!r} is not task/<name>/<quantity>")
+            a = archive[key]
+            if a.dtype.kind not in "biuf" or a.ndim < 1 or a.shape[0] != k:
+                raise _bad(path, f"the array {key!r} has shape {a.shape}, expected ({k}, ...)")
+            tasks.setdefault(parts[1], {})[parts[2]] = a
+    return cls(
+        t=t,
+        q=q,
+        command=command,
+        tasks=tasks,
+        detections=_detections(archive, header, path, n),
+        joint_names=list(header["joint_names"]),
+        meta=header["meta"],
+    )
 
 
 class LogRecorder:

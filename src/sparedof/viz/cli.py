@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from sparedof.errors import ConfigurationError
-
 
 def play_command(args: argparse.Namespace) -> int:
     """Serve a saved run on 127.0.0.1 until Ctrl-C, or write it as a standalone page.
@@ -18,13 +16,16 @@ def play_command(args: argparse.Namespace) -> int:
     Returns:
         the exit status (0).
     """
+    from sparedof.atomic import check_output_file
+    from sparedof.checks import positive
     from sparedof.log import Log
     from sparedof.viz import playback
 
-    speed = float(getattr(args, "speed", 1.0) or 1.0)
-    fps = float(getattr(args, "fps", None) or playback.DEFAULT_FPS)
-    if not speed > 0:
-        raise ConfigurationError(f"--speed must be > 0, got {speed}")
+    speed = positive("--speed", getattr(args, "speed", 1.0))
+    fps = getattr(args, "fps", None)
+    fps = playback.DEFAULT_FPS if fps is None else positive("--fps", fps)
+    if args.html:
+        check_output_file(args.html, what="--html page")
     log = Log.load(args.run)
     if args.html:
         out = playback.write_html(log, args.html, fps=fps, speed=speed)
