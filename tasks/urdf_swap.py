@@ -32,6 +32,7 @@ angle to the true null space from Pinocchio, at the end of the run).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -81,6 +82,21 @@ def _clean(items: Any) -> list[str]:
     return [str(s).strip() for s in items if str(s).strip()]
 
 
+def _locked_value(joint: str, text: str) -> float:
+    """The value of ``locked=joint=value``, rad | m; ConfigurationError if not a finite number."""
+    from sparedof.errors import ConfigurationError
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise ConfigurationError(
+            f"locked: joint {joint!r} needs a finite number (rad | m), got {text.strip()!r}"
+        )
+    return value
+
+
 def load_robot(params: dict[str, Any]) -> Any:
     """The robot the parameters name (URDF path or example-robot-data name), joints locked.
 
@@ -95,7 +111,9 @@ def load_robot(params: dict[str, Any]) -> Any:
     items = _clean(params["locked"])
     if items:
         if all("=" in s for s in items):
-            locked = {k.strip(): float(v) for k, v in (s.split("=", 1) for s in items)}
+            locked = {
+                k.strip(): _locked_value(k.strip(), v) for k, v in (s.split("=", 1) for s in items)
+            }
         elif any("=" in s for s in items):
             raise ConfigurationError(
                 f"locked: give all joints as name=value or all as names, got {items}"

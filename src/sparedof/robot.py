@@ -21,6 +21,7 @@ Robots by name (:meth:`Robot.load`) come from two places:
 from __future__ import annotations
 
 import math
+import os
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -176,6 +177,41 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+
+
+def _check_urdf_text(urdf: Path) -> None:
+    """Read and parse the URDF before Pinocchio does, for errors that say what is wrong.
+
+    Raises:
+        ModelError: unreadable (permissions ...), not XML, or no ``<robot>`` root.
+        UnsupportedJointError: a joint type URDF does not define (``spherical`` ...).
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        text = urdf.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"cannot read URDF {str(urdf)!r}: {exc.strerror}") from None
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise ModelError(
+            f"URDF {str(urdf)!r} is not valid XML (line {line}, column {col})"
+        ) from None
+    if root.tag != "robot":
+        raise ModelError(f"URDF {str(urdf)!r} has no <robot> root element (found <{root.tag}>)")
+    for joint in root.findall("joint"):  # direct children: <transmission> has <joint> too
+        kind = joint.get("type")
+        if kind is not None and kind not in _URDF_JOINT_TYPES:
+            raise UnsupportedJointError(
+                f"URDF {str(urdf)!r}: joint {joint.get('name')!r} has type {kind!r}; sparedof "
+                "handles revolute, continuous and prismatic joints (fixed ones are merged); "
+                "model a spherical joint as three revolute joints"
+            )
+
+
 class Robot:
     """A kinematic chain of 1-DoF joints, owned as Pinocchio model/data.
 
@@ -299,16 +335,20 @@ class Robot:
 
         Raises:
             ModelFileNotFound: ``path`` does not exist.
-            ModelError: the URDF cannot be parsed, or a mesh cannot be resolved.
+            ModelError: the URDF cannot be read (the OS's reason) or parsed (not XML,
+                no ``<robot>``), or a mesh cannot be resolved.
             JointNotFound: a locked joint is not in the model (lists the valid ones).
             UnsupportedJointError: a joint that is not 1-DoF remains after locking.
         """
         import pinocchio as pin
 
+        if not isinstance(path, (str, os.PathLike)):
+            raise ModelError(f"a URDF path must be a str or a Path, got {type(path).__name__}")
         urdf = Path(path).expanduser()
         if not urdf.is_file():
             raise ModelFileNotFound(f"URDF file not found: {str(urdf)!r}")
         urdf = urdf.resolve()
+        _check_urdf_text(urdf)
         if package_dirs is None:
             # package://pkg/... resolves against a folder that holds pkg: try the
             # URDF's ancestors (example-robot-data's URIs need the 4th one, share/)
