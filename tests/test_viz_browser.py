@@ -4,13 +4,20 @@ The page is written offline (a Content-Security-Policy forbids any request),
 Chromium renders it with SwiftShader's software WebGL, and the screenshot must
 show the robot: not blank, and the arm4dof's orange link where the page's own
 camera puts it.
+
+Robust to a loaded machine (issue 16): Chromium's output goes to a file, never a pipe;
+its timeout scales with the load and a failed render is retried once with a message;
+the live page is polled until it is served before Chromium opens it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -47,30 +54,100 @@ def chromium() -> str:
     )
 
 
+# Chromium's own timeout, s, on an idle machine; scaled by the load (see _timeout)
+BASE_TIMEOUT_S = 60.0
+MAX_TIMEOUT_S = 300.0
+
+
+def _timeout() -> float:
+    """BASE_TIMEOUT_S times the load per core (at least 1), at most MAX_TIMEOUT_S."""
+    per_core = os.getloadavg()[0] / (os.cpu_count() or 1)
+    return min(MAX_TIMEOUT_S, BASE_TIMEOUT_S * max(1.0, per_core))
+
+
+def _chromium_once(cmd: list[str], out: Path, log: Path, timeout: float) -> str | None:
+    """Run Chromium once; None when it wrote ``out``, else why not.
+
+    Its stdout and stderr go to ``log`` (a file, not a pipe: a helper process that keeps
+    an inherited pipe open made a captured run wait for EOF until the timeout). It runs
+    in its own process group, which is killed afterwards so no helper outlives it.
+    """
+    with log.open("wb") as sink:
+        proc = subprocess.Popen(
+            cmd, stdin=subprocess.DEVNULL, stdout=sink, stderr=sink, start_new_session=True
+        )
+        try:
+            status = proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            status = None
+        finally:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    if status is None:
+        return f"Chromium did not finish within {timeout:.0f} s"
+    if status != 0 or not out.exists():
+        return f"Chromium exited with status {status} without a screenshot"
+    return None
+
+
 def screenshot(url: str, out: Path, profile: Path) -> np.ndarray:
-    """Render ``url`` in headless Chromium with a new empty profile; the RGB pixels."""
+    """Render ``url`` in headless Chromium with a new empty profile; the RGB pixels.
+
+    Robust to a loaded machine: the timeout scales with the load, and a run that times
+    out (or leaves no screenshot) is retried once, with a printed message, in a fresh
+    profile and with twice the time.
+    """
     from PIL import Image
 
-    profile.mkdir()
-    cmd = [
-        chromium(),
-        *CHROMIUM_FLAGS,
-        f"--user-data-dir={profile}",
-        f"--screenshot={out}",
-        f"--window-size={WIDTH},{HEIGHT}",
-        "--virtual-time-budget=4000",
-        "--enable-logging=stderr",
-        url,
-    ]
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0 and out.exists(), result.stderr[-2000:]
+    log = out.with_suffix(".chromium.log")
+    timeout = _timeout()
+    why = None
+    for attempt in range(2):
+        folder = profile if attempt == 0 else profile.with_name(profile.name + "-retry")
+        folder.mkdir()
+        cmd = [
+            chromium(),
+            *CHROMIUM_FLAGS,
+            f"--user-data-dir={folder}",
+            f"--screenshot={out}",
+            f"--window-size={WIDTH},{HEIGHT}",
+            "--virtual-time-budget=4000",
+            "--enable-logging=stderr",
+            url,
+        ]
+        out.unlink(missing_ok=True)
+        why = _chromium_once(cmd, out, log, timeout * (attempt + 1))
+        if why is None:
+            break
+        load = os.getloadavg()[0]
+        print(f"browser test: {why} (load {load:.1f} on {os.cpu_count()} cores); retrying once")
+    stderr = log.read_text(errors="replace")
+    assert why is None, f"{why} twice; its log ends with:\n{stderr[-2000:]}"
     errors = [
         line
-        for line in result.stderr.splitlines()
+        for line in stderr.splitlines()
         if "CONSOLE" in line and ("Uncaught" in line or "Refused" in line or "Error" in line)
     ]
     assert not errors, "\n".join(errors)  # no JS error, no request refused by the CSP
     return np.asarray(Image.open(out).convert("RGB")).astype(int)
+
+
+def wait_until_served(url: str, timeout: float = 30.0) -> None:
+    """Readiness: poll ``url`` until it answers HTTP 200, or fail saying how long it took."""
+    import urllib.request
+
+    deadline = time.monotonic() + timeout
+    last: Exception | None = None
+    while time.monotonic() < deadline:
+        try:
+            with urllib.request.urlopen(url, timeout=5) as response:
+                if response.status == 200:
+                    return
+        except OSError as exc:
+            last = exc
+        time.sleep(0.2)
+    pytest.fail(f"{url} did not answer within {timeout:.0f} s: {last}")
 
 
 def project(points: np.ndarray, eye: np.ndarray, target: np.ndarray, fov: float) -> np.ndarray:
@@ -155,6 +232,7 @@ def test_live_view_draws_the_robot(tmp_path: Path) -> None:
     with LiveView(rig.robot, rig.cameras, path=rig.path.sample(60), quiet=True) as view:
         q = np.array(rig.q0)
         view.update(q, points=rig.points.positions(q), targets=rig.target.points(0.0))
+        wait_until_served(view.url)
         img = screenshot(view.url, tmp_path / "live.png", tmp_path / "profile")
     assert img.std() > 10
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
