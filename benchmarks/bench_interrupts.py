@@ -13,7 +13,8 @@ may remain; after a kill one may (the writer had no chance), and the next run in
 folder must remove it. A last full run must leave D complete and without temporary
 files. Prints the tally; exits 1 on any violation. Nothing is written to RESULTS.md.
 
-:func:`complete` and :func:`temporaries` are also used by tests/test_interrupts.py.
+:func:`complete`, :func:`temporaries` and :func:`start` are also used by
+tests/test_interrupts.py.
 """
 
 from __future__ import annotations
@@ -87,6 +88,19 @@ def environment() -> dict[str, str]:
     return env
 
 
+def _default_sigint() -> None:
+    # a shell without job control starts background jobs with SIGINT ignored, and Python
+    # then keeps ignoring it: give the run the default, so Ctrl-C reaches it
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def start(out: Path, argv: list[str]) -> subprocess.Popen[bytes]:
+    """Start one run into ``out`` in its own session, silent, with Ctrl-C delivered."""
+    return subprocess.Popen(command(out, argv), env=environment(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True,
+                            preexec_fn=_default_sigint)  # fmt: skip
+
+
 def check(out: Path, expected: set[str], after_ctrl_c: bool) -> list[str]:
     """What is wrong in ``out`` after a run (empty: nothing)."""
     problems = []
@@ -118,8 +132,7 @@ def campaign(out: Path, kills: int, ints: int, argv: list[str], seed: int = 0) -
     violations = replaced = temps_after_kill = 0
     for i, sig in enumerate(signals):
         delay = rng.uniform(0.0, full)
-        proc = subprocess.Popen(command(out, argv), env=env, stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)  # fmt: skip
+        proc = start(out, argv)
         time.sleep(delay)
         proc.send_signal(sig)
         status = proc.wait()

@@ -9,7 +9,6 @@ is sent while a temporary file of a chosen figure exists, i.e. mid-write.
 from __future__ import annotations
 
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -23,15 +22,14 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from benchmarks.bench_interrupts import command, complete, environment, temporaries  # noqa: E402
+from benchmarks.bench_interrupts import complete, start, temporaries  # noqa: E402
 
 ARGV = ["run", str(find_task_file("paper_4dof.py")), "--param", "duration=2"]
 
 
 def _interrupt_mid_write(out: Path, target: str, sig: int) -> int:
     """Start a run into ``out``; send ``sig`` while ``target``'s temporary exists."""
-    proc = subprocess.Popen(command(out, ARGV), env=environment(), start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    proc = start(out, ARGV)
     deadline = time.monotonic() + 120.0
     try:
         while not any(p.name.startswith(f".{target}.") for p in temporaries(out)):
