@@ -192,3 +192,82 @@ def test_meta_that_is_not_json_is_a_typed_error(tmp_path: Path) -> None:
     with pytest.raises(ConfigurationError, match="complex"):
         log.save(tmp_path / "run.npz")
     assert list(tmp_path.iterdir()) == []
+
+
+def _record_steps(rec: LogRecorder, steps: int) -> None:
+    for k in range(steps):
+        q = np.array([k, 2 * k, 3 * k], float)
+        extra = {"late": np.full(2, k)} if k >= 100 else {}  # a quantity that appears late
+        rec.record(0.01 * k, q, -q, {"servo": {"error": np.full(8, k), **extra}})
+        if k == 7:
+            rec.detection(Detection("servo", k, 0.07, "detect", np.eye(3)[:, :1]))
+
+
+def test_spooled_log_equals_the_in_memory_one(tmp_path: Path) -> None:
+    steps = 10_000  # several chunks
+    memory = LogRecorder(3, steps, ["a", "b", "c"])
+    _record_steps(memory, steps)
+    spool = LogRecorder(3, steps, ["a", "b", "c"], memory_bytes=50_000, spool_dir=tmp_path)
+    _record_steps(spool, steps)
+    assert spool.spooled and not memory.spooled
+    assert len(list(tmp_path.iterdir())) == 1  # its spool folder, while recording
+    a, b = memory.finish(), spool.finish()
+    assert list(tmp_path.iterdir()) == []  # removed by finish (the maps keep the data)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.t, b.t)
+    for key in ("error", "late"):
+        np.testing.assert_array_equal(a.task("servo")[key], b.task("servo")[key])
+    assert np.isnan(b.task("servo")["late"][:100]).all() and b.task("servo")["late"][100, 0] == 100
+    back = Log.load(b.save(tmp_path / "run.npz"))  # the saved spooled log reads back
+    np.testing.assert_array_equal(back.task("servo")["error"], a.task("servo")["error"])
+
+
+def test_log_every_keeps_one_step_in_k() -> None:
+    rec = LogRecorder(3, 1000, every=10)
+    _record_steps(rec, 1000)
+    log = rec.finish()
+    assert len(log) == 100 and log.q[3, 0] == 30 and log.dt == pytest.approx(0.1)
+    assert log.meta["log_every"] == 10 and log.detections[0].step == 7  # control step
+    with pytest.raises(ConfigurationError, match="log_every"):
+        LogRecorder(3, 10, every=0)
+
+
+def test_a_log_that_cannot_fit_is_refused_at_the_first_step(tmp_path: Path) -> None:
+    rec = LogRecorder(3, 10**15, spool_dir=tmp_path)
+    with pytest.raises(ConfigurationError, match=r"log_every=\d+") as err:
+        _record_steps(rec, 1)
+    assert "TB" in str(err.value) or "PB" in str(err.value) or "GB" in str(err.value)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bounded_memory_while_recording(tmp_path: Path) -> None:
+    import tracemalloc
+
+    steps = 12_000  # 12k rows of 712 B: 8.5 MB in memory, spooled with a 1 MB budget
+    rec = LogRecorder(4, steps, memory_bytes=1 << 20, spool_dir=tmp_path)
+    servo = {"x": np.zeros(8), "points_world": np.zeros((4, 3)), "P": np.zeros((4, 4)),
+             "sigma": np.zeros(4), "J": np.zeros((8, 4)), "error": np.zeros(8)}  # fmt: skip
+    row = {"servo": servo}
+    tracemalloc.start()
+    for k in range(steps):
+        rec.record(k * 1e-3, np.zeros(4), np.zeros(4), row)
+    log = rec.finish()
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert rec.spooled and len(log) == steps
+    assert peak < 4e6, peak  # about a chunk per quantity, not the 8.5 MB of the whole log
+
+
+def test_stale_spool_of_a_killed_run_is_removed(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    pid = int(subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                             capture_output=True, text=True, check=True).stdout)  # fmt: skip
+    stale = tmp_path / f"sparedof-spool-{pid}-abc"
+    stale.mkdir()
+    (stale / "0.f8").write_bytes(b"x" * 80)
+    rec = LogRecorder(3, 10_000, memory_bytes=1000, spool_dir=tmp_path)
+    _record_steps(rec, 1)
+    assert not stale.exists() and rec.spooled
+    rec.finish()

@@ -46,6 +46,7 @@ __all__ = [
     "check_output_dir",
     "check_output_file",
     "json_default",
+    "process_alive",
     "remove_stale_temps",
     "to_json",
     "write_bytes",
@@ -73,7 +74,8 @@ def _fail(path: Path, exc: OSError, action: str = "cannot write") -> OutputError
     return OutputError(f"{action} {str(path)!r}: {_cause(exc)}", path=path)
 
 
-def _alive(pid: int) -> bool:
+def process_alive(pid: int) -> bool:
+    """True if a process ``pid`` runs (or might: no permission to ask); this one counts."""
     if pid == os.getpid():
         return True
     try:
@@ -107,7 +109,7 @@ def remove_stale_temps(folder: str | os.PathLike[str]) -> list[Path]:
         m = _TEMP_RE.match(name)
         try:
             if m is not None:
-                stale = not _alive(int(m.group(1)))
+                stale = not process_alive(int(m.group(1)))
             elif _LEGACY_RE.match(name):
                 stale = now - entry.stat(follow_symlinks=False).st_mtime > _LEGACY_AGE_S
             else:

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.atomic import atomic_open, to_json
-from sparedof.errors import LogFormatError, NameNotFound, ShapeError
+from sparedof.errors import ConfigurationError, LogFormatError, NameNotFound, ShapeError
 
 FORMAT = "sparedof-log"
 VERSION = 1
@@ -278,14 +278,91 @@ def _read_archive(cls: type[Log], archive: Any, path: Path) -> Log:
     )
 
 
+# the in-memory budget of a recorder's log, bytes; a larger log is spooled to disk
+DEFAULT_MEMORY_BYTES = 256 << 20
+CHUNK_ROWS = 4096
+SPOOL_PREFIX = "sparedof-spool-"
+
+
+def _size(nbytes: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.1f} {unit}"
+    return f"{nbytes:.0f} B"
+
+
+class _Column:
+    """One recorded quantity: a chunk buffer of rows, then full chunks in memory or on disk."""
+
+    def __init__(self, rest: tuple[int, ...], chunk_rows: int, leading: int) -> None:
+        self.rest = rest
+        self.buf = np.full((chunk_rows, *rest), np.nan)
+        self.chunks: list[np.ndarray] = []
+        self.leading = leading  # rows before it first appeared (NaN)
+        self.file: Any = None
+        self.path: Path | None = None
+
+    @property
+    def row_bytes(self) -> int:
+        return int(self.buf[0].nbytes)
+
+    def spool_to(self, path: Path) -> None:
+        """From now on, full chunks go to the raw file ``path`` (what is held goes first)."""
+        self.path = path
+        self.file = path.open("wb")
+        block = np.full((min(max(self.leading, 1), len(self.buf)), *self.rest), np.nan)
+        left = self.leading
+        while left > 0:
+            self.file.write(block[: min(left, len(block))].tobytes())
+            left -= len(block)
+        for chunk in self.chunks:
+            self.file.write(chunk.tobytes())
+        self.chunks = []
+        self.leading = 0
+
+    def flush(self, rows: int) -> None:
+        if self.file is not None:
+            self.file.write(self.buf[:rows].tobytes())
+        else:
+            self.chunks.append(self.buf[:rows].copy())
+        self.buf.fill(np.nan)
+
+    def array(self, total: int) -> np.ndarray:
+        if self.file is not None and self.path is not None:
+            self.file.close()
+            if total == 0:
+                return np.zeros((0, *self.rest))
+            return np.memmap(str(self.path), dtype=np.float64, mode="r", shape=(total, *self.rest))
+        parts = [np.full((self.leading, *self.rest), np.nan), *self.chunks]
+        return np.concatenate(parts) if parts else np.zeros((0, *self.rest))
+
+
 class LogRecorder:
-    """Collects a run step by step into preallocated arrays, then gives a :class:`Log`.
+    """Collects a run step by step in bounded memory, then gives a :class:`Log`.
+
+    Rows are kept in chunks of :data:`CHUNK_ROWS`. When the whole log (estimated at the
+    first step from its size per row) would pass ``memory_bytes``, full chunks go to
+    raw files in a spool folder instead, and :meth:`finish` maps them read-only
+    (``np.memmap``), so the process holds about one chunk per quantity however long the
+    run. ``every=k`` keeps one step in k (steps 0, k, 2k ...); ``Detection.step`` stays
+    the control step.
 
     Args:
         n: number of joints.
-        steps: number of steps to reserve (grows if exceeded).
+        steps: number of steps the run will record (to size chunks and check the fit;
+            more may be recorded).
         joint_names: the n joint names.
         meta: JSON-serialisable description of the run.
+        every: keep every ``every``-th step, a positive integer (``log_every``).
+        memory_bytes: in-memory budget of the log, bytes (default 256 MB).
+        spool_dir: where a log beyond the budget is spooled (default: the system's
+            temporary folder); a ``sparedof-spool-<pid>-*`` folder, removed by
+            :meth:`finish`, and by a later recorder if its process was killed.
+
+    Raises:
+        ConfigurationError: ``every`` is not a positive integer; at the first step, the
+            log would not fit in the budget nor in the spool folder's free space (the
+            message says how much it needs and which ``log_every`` would fit).
     """
 
     def __init__(
@@ -294,26 +371,48 @@ class LogRecorder:
         steps: int,
         joint_names: Sequence[str] = (),
         meta: Mapping[str, Any] | None = None,
+        *,
+        every: int = 1,
+        memory_bytes: int = DEFAULT_MEMORY_BYTES,
+        spool_dir: str | os.PathLike[str] | None = None,
     ) -> None:
+        from sparedof.checks import positive
+
         self._n = n
-        self._cap = max(1, steps)
-        self._k = 0
-        self._t = np.zeros(self._cap)
-        self._q = np.zeros((self._cap, n))
-        self._cmd = np.zeros((self._cap, n))
-        self._tasks: dict[str, dict[str, np.ndarray]] = {}
+        self._every = positive("log_every", every, integer=True)
+        self._expected = max(1, -(-max(1, int(steps)) // self._every))
+        self._chunk = min(CHUNK_ROWS, max(64, self._expected))
+        self._memory = int(memory_bytes)
+        self._spool_dir = spool_dir
+        self._spool: Path | None = None
+        self._calls = 0
+        self._rows = 0  # rows kept
+        self._in_buf = 0  # rows in the current chunk
+        self._columns: dict[str, _Column] = {}
+        self._t = self._column("t", np.zeros(()))
+        self._q = self._column("q", np.zeros(n))
+        self._cmd = self._column("command", np.zeros(n))
         self.detections: list[Detection] = []
         self.joint_names = list(joint_names)
         self.meta: dict[str, Any] = dict(meta or {})
+        if self._every > 1:
+            self.meta["log_every"] = self._every
 
-    def _grow(self) -> None:
-        self._cap *= 2
-        self._t = np.resize(self._t, self._cap)
-        self._q = np.resize(self._q, (self._cap, self._n))
-        self._cmd = np.resize(self._cmd, (self._cap, self._n))
-        for quantities in self._tasks.values():
-            for key, arr in quantities.items():
-                quantities[key] = np.resize(arr, (self._cap, *arr.shape[1:]))
+    @property
+    def spooled(self) -> bool:
+        """True when the log goes to disk (it would not fit the memory budget)."""
+        return self._spool is not None
+
+    def _column(self, key: str, value: np.ndarray) -> _Column:
+        col = self._columns.get(key)
+        if col is None:
+            col = _Column(value.shape, self._chunk, self._rows - self._in_buf)
+            if self._spool is not None:
+                col.spool_to(self._spool / f"{len(self._columns)}.f8")
+            self._columns[key] = col
+        elif col.rest != value.shape:
+            raise ShapeError(f"log quantity {key.removeprefix('task/')}", col.rest, value.shape)
+        return col
 
     def record(
         self,
@@ -322,41 +421,95 @@ class LogRecorder:
         command: np.ndarray,
         tasks: Mapping[str, Mapping[str, Any]] | None = None,
     ) -> None:
-        """Append one step. Task quantities must keep their shape from step to step."""
-        if self._k >= self._cap:
-            self._grow()
-        k = self._k
-        self._t[k] = t
-        self._q[k] = q
-        self._cmd[k] = command
+        """Append one step (kept if it is one of every ``every``). Task quantities must keep
+        their shape from step to step."""
+        call = self._calls
+        self._calls += 1
+        if call % self._every:
+            return
+        i = self._in_buf
+        self._t.buf[i] = t
+        self._q.buf[i] = q
+        self._cmd.buf[i] = command
         for name, quantities in (tasks or {}).items():
-            store = self._tasks.setdefault(name, {})
             for key, value in quantities.items():
                 value = np.asarray(value, dtype=float)
-                arr = store.get(key)
-                if arr is None:
-                    arr = np.full((self._cap, *value.shape), np.nan)
-                    store[key] = arr
-                elif arr.shape[1:] != value.shape:
-                    raise ShapeError(f"log quantity {name}/{key}", arr.shape[1:], value.shape)
-                arr[k] = value
-        self._k += 1
+                self._column(f"task/{name}/{key}", value).buf[i] = value
+        self._rows += 1
+        self._in_buf += 1
+        if self._rows == 1:
+            self._check_fit()
+        if self._in_buf == self._chunk:
+            for col in self._columns.values():
+                col.flush(self._in_buf)
+            self._in_buf = 0
+
+    def _check_fit(self) -> None:
+        """At the first row: keep the log in memory, spool it, or refuse the run."""
+        import shutil
+        import tempfile
+
+        row = sum(c.row_bytes for c in self._columns.values())
+        need = row * self._expected
+        if need <= self._memory:
+            return
+        base = Path(self._spool_dir) if self._spool_dir is not None else Path(tempfile.gettempdir())
+        try:
+            free = shutil.disk_usage(base).free
+        except OSError:
+            free = 0
+        if need > 0.9 * free:
+            fit = -(-need // max(1, int(0.9 * free))) * self._every
+            raise ConfigurationError(
+                f"this run's log would need {_size(need)} ({self._expected} steps x {row} B): "
+                f"more than the {_size(self._memory)} memory budget and the {_size(free)} "
+                f"free in {str(base)!r} to spool it; record one step in {fit} or more "
+                f"(log_every={fit}) or shorten the run"
+            )
+        _remove_stale_spools(base)
+        self._spool = Path(tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}-", dir=base))
+        for i, col in enumerate(self._columns.values()):
+            col.spool_to(self._spool / f"{i}.f8")
 
     def detection(self, event: Detection) -> None:
         """Record a detection event."""
         self.detections.append(event)
 
     def finish(self) -> Log:
-        """The recorded steps as a :class:`Log` (arrays trimmed to the steps recorded)."""
-        k = self._k
+        """The recorded steps as a :class:`Log`. A spooled log's arrays are read-only maps
+        of files already unlinked (the disk space returns when the Log is dropped)."""
+        for col in self._columns.values():
+            col.flush(self._in_buf)
+        self._in_buf = 0
+        k = self._rows
+        arrays = {key: col.array(k) for key, col in self._columns.items()}
+        if self._spool is not None:
+            import shutil
+
+            shutil.rmtree(self._spool, ignore_errors=True)  # maps keep their data alive
+        tasks: dict[str, dict[str, np.ndarray]] = {}
+        for key, a in arrays.items():
+            if key.startswith("task/"):
+                _, name, quantity = key.split("/", 2)
+                tasks.setdefault(name, {})[quantity] = a
         return Log(
-            t=self._t[:k].copy(),
-            q=self._q[:k].copy(),
-            command=self._cmd[:k].copy(),
-            tasks={
-                n: {key: a[:k].copy() for key, a in qs.items()} for n, qs in self._tasks.items()
-            },
+            t=arrays["t"],
+            q=arrays["q"],
+            command=arrays["command"],
+            tasks=tasks,
             detections=list(self.detections),
             joint_names=self.joint_names,
             meta=self.meta,
         )
+
+
+def _remove_stale_spools(base: Path) -> None:
+    """Remove the spool folders of recorders whose process is gone (killed mid-run)."""
+    import shutil
+
+    from sparedof.atomic import process_alive
+
+    for folder in base.glob(f"{SPOOL_PREFIX}*"):
+        pid = folder.name[len(SPOOL_PREFIX) :].split("-", 1)[0]
+        if pid.isdigit() and not process_alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
