@@ -1,4 +1,4 @@
-"""The ``sparedof`` command line: ``paper``, ``run``, ``play`` and ``bench``.
+"""The ``sparedof`` command line: ``paper``, ``run``, ``play``, ``sweep`` and ``bench``.
 
 Each sub-command imports what it needs only when it runs, so ``sparedof --help``
 is instant.
@@ -36,6 +36,13 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--param", action="append", default=[], metavar="KEY=VALUE")
     run.add_argument("--out", default=None, help="output folder")
     run.add_argument("--json", default=None, metavar="PATH", help="write the run summary here")
+    run.add_argument(
+        "--log-every",
+        type=int,
+        default=None,
+        metavar="K",
+        help="keep one control step in K in the logs (long runs; default 1)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     run.add_argument(
         "--viz", action="store_true", help="watch the run live in meshcat (127.0.0.1 only)"
@@ -45,6 +52,10 @@ def _build_parser() -> argparse.ArgumentParser:
     play.add_argument("run", help="a saved run (.npz)")
     play.add_argument("--html", default=None, help="write a standalone page instead of serving")
     play.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
+
+    from sparedof.sweep.command import add_arguments as sweep_arguments
+
+    sweep_arguments(sub.add_parser("sweep", help="run a scenario over a grid and seeds (Dask)"))
 
     bench = sub.add_parser("bench", help="run the benchmark harness")
     bench.add_argument("names", nargs="*", help="benchmarks to run (default: all)")

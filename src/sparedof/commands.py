@@ -31,13 +31,19 @@ def _execute(
     quiet: bool,
     playback: Sequence[str] = (),
     viz: bool = False,
+    log_every: int | None = None,
 ) -> tuple[dict[str, Any], list[Path]]:
     """Build and run every run of a scenario file; save what was asked. Returns (summary, files)."""
+    from sparedof.checks import positive
     from sparedof.report import summarize
     from sparedof.scenario import load_scenario
 
     sf = load_scenario(scenario_path)
     scenario = sf.build(overrides)
+    if log_every is not None:
+        every = positive("--log-every", log_every, integer=True)
+        for run in scenario.runs:
+            run.simulation.log_every = every
     logs = {}
     for run in scenario.runs:
         if viz:
@@ -159,7 +165,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else None
     json_path = Path(args.json) if args.json else None
     check_outputs(out, json_path)
-    _execute(path, overrides, out, json_path, bool(args.quiet), viz=bool(args.viz))
+    every = getattr(args, "log_every", None)
+    _execute(path, overrides, out, json_path, bool(args.quiet), viz=bool(args.viz), log_every=every)
     return 0
 
 
@@ -167,6 +174,13 @@ def cmd_play(args: argparse.Namespace) -> int:
     from sparedof.viz.cli import play_command
 
     return play_command(args)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``sparedof sweep FILE --grid k=v1,v2 ... --out DIR``: see sparedof.sweep."""
+    from sparedof.sweep.command import sweep_command
+
+    return sweep_command(args)
 
 
 def _repo_root() -> Path:

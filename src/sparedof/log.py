@@ -399,6 +399,16 @@ class LogRecorder:
             self.meta["log_every"] = self._every
 
     @property
+    def next_kept(self) -> bool:
+        """True if the next :meth:`record` call keeps its step (one in ``every``)."""
+        return self._calls % self._every == 0
+
+    @property
+    def steps(self) -> int:
+        """The steps recorded so far (kept or not)."""
+        return self._calls
+
+    @property
     def spooled(self) -> bool:
         """True when the log goes to disk (it would not fit the memory budget)."""
         return self._spool is not None
