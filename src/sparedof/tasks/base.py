@@ -178,21 +178,24 @@ class LinearTask(Task):
         return self._m
 
     def jacobian(self, state: State) -> np.ndarray:
-        J = self._J(state) if callable(self._J) else self._J
-        return np.asarray(J, dtype=float)
+        """The given Jacobian (m, n), read-only (a function's result is copied)."""
+        return self._J if not callable(self._J) else readonly(np.array(self._J(state), float))
 
     def error(self, state: State) -> np.ndarray:
+        """The given error (m,), read-only (a function's result is copied); zeros if none."""
         if self._e is None:
-            m = self.jacobian(state).shape[0]
-            return np.zeros(m)
-        e = self._e(state) if callable(self._e) else self._e
-        return np.asarray(e, dtype=float)
+            return readonly(np.zeros(self.jacobian(state).shape[0]))
+        return self._e if not callable(self._e) else readonly(np.array(self._e(state), float))
 
     def null_space(self, state: State) -> np.ndarray | None:
+        """The given basis (n, k), read-only; None when none was given.
+
+        Raises:
+            ShapeError: the basis is not (n, k).
+        """
         if self._N is None:
             return None
-        N = self._N(state) if callable(self._N) else self._N
-        N = np.asarray(N, dtype=float)
+        N = self._N if not callable(self._N) else readonly(np.array(self._N(state), float))
         if N.ndim != 2 or N.shape[0] != state.q.shape[0]:
             raise ShapeError(f"{self.name}: null_space", f"({state.q.shape[0]}, k)", N.shape)
         return N

@@ -79,8 +79,8 @@ class ModelVisualServo(Task):
         return self._e
 
     def jacobian(self, state: State) -> np.ndarray:
-        """The true ∂x/∂q, (m, n), px/rad."""
-        return np.asarray(self.features.jacobian(state.q), dtype=float)
+        """The true ∂x/∂q, (m, n), px/rad: a new read-only array each call."""
+        return readonly(np.array(self.features.jacobian(state.q), dtype=float))
 
     def metrics(self) -> dict[str, Any]:
         """x, x_d and error of the last step, (m,) px each."""
