@@ -13,10 +13,6 @@ import os
 import numpy as np
 
 import sparedof as sd
-from sparedof.estimation import JacobianEstimator
-from sparedof.features import ImageTarget
-from sparedof.sim import FeatureSensor
-from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture, Probe
 
 duration = float(os.environ.get("SPAREDOF_EXAMPLE_DURATION", "20"))  # s
 
@@ -29,16 +25,18 @@ features = sd.ImageFeatures(cams, points)  # 2 cameras x 2 points x (u, v) = 8 p
 # the target: the points carried along a 0.1 m circle, 5 s a turn, seen by the cameras
 tip = robot.frame_position(q0, "tool")
 circle = sd.Circle(tip - (0.0, 0.05, 0.0), diameter=0.1, period=5.0, cycles=10)
-target = ImageTarget(cams, points.positions(q0), circle)
+target = sd.ImageTarget(cams, points.positions(q0), circle)
 
 # the servo sees (Δθ, Δx) only: FeatureSensor is the simulated camera
-estimator = JacobianEstimator(100 * np.vstack([np.eye(4), np.eye(4)]), rho=0.8, detector="gap")
-servo = AdaptiveVisualServo(FeatureSensor(features), target, estimator, gain=10.0, damping=20.0)
-posture = Posture(robot, {"joint3": -np.pi / 3}, gain=1.0)
+estimator = sd.JacobianEstimator(100 * np.vstack([np.eye(4), np.eye(4)]), rho=0.8, detector="gap")
+servo = sd.AdaptiveVisualServo(
+    sd.FeatureSensor(features), target, estimator, gain=10.0, damping=20.0
+)
+posture = sd.Posture(robot, {"joint3": -np.pi / 3}, gain=1.0)
 # beside the posture, a small multisine in what the servo spares keeps its estimator
 # seeing that motion there does nothing (persistent excitation: no drift, no release)
-dither = Probe.dither(estimator, amplitude=0.05)
-stack = sd.Stack([servo, sd.Level([posture, dither])], limits=[JointLimits(robot)])
+dither = sd.Probe.dither(estimator, amplitude=0.05)
+stack = sd.Stack([servo, sd.Level([posture, dither])], limits=[sd.JointLimits(robot)])
 
 log = sd.Simulation(robot, stack, dt=0.033, q0=q0).run(duration, progress=False)
 

@@ -15,12 +15,6 @@ from pathlib import Path
 import numpy as np
 
 import sparedof as sd
-from sparedof.estimation import JacobianEstimator
-from sparedof.features import ImageTarget
-from sparedof.placement import place_stereo
-from sparedof.sim import FeatureSensor, Switchable, TaskSwitch
-from sparedof.subspace import null_space
-from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture, Probe
 
 here = Path(__file__).resolve().parent.parent
 urdf = sys.argv[1] if len(sys.argv) > 1 else here / "robots/prismatic5/prismatic5.urdf"
@@ -33,11 +27,11 @@ q0 = np.clip([0.0, 0.15, -0.3, 0.1, 0.6] if n == 5 else robot.q_neutral, robot.q
 p0 = robot.frame_position(q0, tool)
 circle = sd.Circle(p0 - (0, 0.025, 0), diameter=0.05, period=5.0, cycles=100)
 ring = circle.sample(48)
-cams = place_stereo(robot, tool, q0, extra_points=ring, baseline_deg=90.0).cameras
+cams = sd.place_stereo(robot, tool, q0, extra_points=ring, baseline_deg=90.0).cameras
 features = sd.ImageFeatures(cams, sd.FramePoints(robot, tool))
 
 prior = np.hstack([1000 * np.eye(4), np.zeros((4, n - 4))])  # px/rad, drives 4 directions only
-est = JacobianEstimator(
+est = sd.JacobianEstimator(
     prior,
     rho=0.8,
     P0=1e4 * np.eye(n),
@@ -48,22 +42,23 @@ est = JacobianEstimator(
     track_gap=0.3,
     min_steps=round(probe_s / dt) + 50,
 )
-target = ImageTarget(cams, [p0], lambda t: circle(max(0.0, t - probe_s)))
-servo = AdaptiveVisualServo(FeatureSensor(features), target, est, gain=10.0, name="servo")
-posture = Posture(robot, q0, gain=1.0)
-probe = Probe(est, amplitude=0.3, frequency=3.0, directions="all", duration=probe_s)
+target = sd.ImageTarget(cams, [p0], lambda t: circle(max(0.0, t - probe_s)))
+servo = sd.AdaptiveVisualServo(sd.FeatureSensor(features), target, est, gain=10.0, name="servo")
+posture = sd.Posture(robot, q0, gain=1.0)
+probe = sd.Probe(est, amplitude=0.3, frequency=3.0, directions="all", duration=probe_s)
 stack = sd.Stack(
-    [probe, Switchable(servo, on=False), Switchable(posture, on=False)], limits=[JointLimits(robot)]
+    [probe, sd.Switchable(servo, on=False), sd.Switchable(posture, on=False)],
+    limits=[sd.JointLimits(robot)],
 )
-events = [TaskSwitch(probe_s, "servo"), TaskSwitch(probe_s, "posture")]
+events = [sd.TaskSwitch(probe_s, "servo"), sd.TaskSwitch(probe_s, "posture")]
 log = sd.Simulation(robot, stack, dt=dt, q0=q0, events=events).run(duration, progress=False)
 
 N = est.redundant_directions
-truth = null_space(features.jacobian(log.q[-1]), rtol=1e-6)
-cos = np.linalg.svd(N.T @ truth, compute_uv=False) if N.shape[1] == truth.shape[1] else [0.0]
+truth = sd.subspace.null_space(features.jacobian(log.q[-1]), rtol=1e-6)  # Pinocchio's
+angle = sd.subspace.largest_angle_deg(N, truth) if N.shape[1] == truth.shape[1] else 90.0
 print(f"{robot.name}: {n} joints {robot.joint_names}")
 print(
     f"found {N.shape[1]} redundant directions (n - 3 = {n - 3}), at t = "
     f"{[round(d.t, 2) for d in log.detections if d.kind == 'detect']} s"
 )
-print(f"angle to Pinocchio's null space: {np.degrees(np.arccos(min(1.0, min(cos)))):.2f} deg")
+print(f"angle to Pinocchio's null space: {angle:.2f} deg")

@@ -15,7 +15,6 @@ import time
 from pathlib import Path
 
 import sparedof as sd
-from sparedof.scenario import find_task_file, load_scenario
 
 out = Path(os.environ.get("SPAREDOF_EXAMPLE_OUT", tempfile.mkdtemp(prefix="sparedof-")))
 serve_s = float(os.environ.get("SPAREDOF_EXAMPLE_SERVE_S", "30"))  # s
@@ -24,7 +23,7 @@ if len(sys.argv) > 1:
     run_file = Path(sys.argv[1])
 else:  # record one: the paper's case 2, shortened
     duration = os.environ.get("SPAREDOF_EXAMPLE_DURATION", "15")
-    paper = load_scenario(find_task_file("paper_4dof.py"))
+    paper = sd.load_scenario(sd.scenario.find_task_file("paper_4dof.py"))
     (run,) = paper.build({"case": "2", "duration": duration}).runs
     run_file = run.execute(progress=False).save(out / "case2.npz")  # atomic .npz + JSON
 

@@ -15,7 +15,6 @@ import sys
 import numpy as np
 
 import sparedof as sd
-from sparedof.tasks import FrameTask, JointLimits, Posture
 
 solver = sys.argv[1] if len(sys.argv) > 1 else "osqp"
 duration = float(os.environ.get("SPAREDOF_EXAMPLE_DURATION", "4"))  # s
@@ -23,10 +22,10 @@ duration = float(os.environ.get("SPAREDOF_EXAMPLE_DURATION", "4"))  # s
 robot = sd.Robot.load("panda")
 q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 goal = robot.frame_position(q0, "panda_hand_tcp") + np.array([0.1, 0.1, -0.1])  # m
-reach = FrameTask(robot, "panda_hand_tcp", goal, gain=2.0, name="reach")
+reach = sd.FrameTask(robot, "panda_hand_tcp", goal, gain=2.0, name="reach")
 j7 = robot.joint_index("panda_joint7")
-push = Posture(robot, {"panda_joint7": robot.q_max[j7] + 0.5}, gain=2.0, name="push")
-stack = sd.Stack([reach, push], limits=[JointLimits(robot)], solver="qp", qp_solver=solver)
+push = sd.Posture(robot, {"panda_joint7": robot.q_max[j7] + 0.5}, gain=2.0, name="push")
+stack = sd.Stack([reach, push], limits=[sd.JointLimits(robot)], solver="qp", qp_solver=solver)
 
 state = sd.State(0.0, q0)
 problem = stack.build_qp(state, dt=0.01, level=1)  # the posture's QP, after the reach level
@@ -36,7 +35,7 @@ print(
 )
 
 log = sd.Simulation(robot, stack, dt=0.01, q0=q0).run(duration, progress=False)
-lim = JointLimits(robot)
+lim = sd.JointLimits(robot)
 worst = max(lim.violation(q) for q in log.q)
 print(f"joint 7: {log.q[0, j7]:+.4f} -> {log.q[-1, j7]:+.4f} rad, limit {robot.q_max[j7]:+.4f}")
 print(f"worst limit violation over the run: {worst:.2e} rad")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -19,7 +19,8 @@ from sparedof.checks import readonly
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.tasks.base import State, Task
 
-MODES = ("position", "pose")
+FrameMode = Literal["position", "pose"]
+MODES: tuple[FrameMode, ...] = ("position", "pose")
 
 
 def _as_target(value: Any, mode: str) -> tuple[np.ndarray, np.ndarray | None]:
@@ -69,7 +70,7 @@ class FrameTask(Task):
         target: Any,
         gain: float = 1.0,
         *,
-        mode: str | None = None,
+        mode: FrameMode | None = None,
         mask: Sequence[bool] | np.ndarray | None = None,
         damping: float = 1e-3,
         weight: float = 1.0,

@@ -42,13 +42,15 @@ causes, which the task then has to correct: measure it on the task's error.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from sparedof.checks import non_negative, positive, readonly
 from sparedof.errors import ConfigurationError
 from sparedof.tasks.base import State, Task
+
+ProbeDirections = Literal["unexcited", "all"]
 
 _NEVER = 1e12  # a dither's threshold: never reached, so a dither never finishes
 
@@ -87,7 +89,7 @@ class Probe(Task):
         frequency: float = 2.0,
         *,
         threshold: float | None = None,
-        directions: str = "unexcited",
+        directions: ProbeDirections = "unexcited",
         duration: float | None = None,
         start: float = 0.0,
         seed: int = 0,
