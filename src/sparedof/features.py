@@ -377,7 +377,7 @@ class PaperRig:
         return null_space(self.features.jacobian(self.q0 if q is None else q), rtol=rtol)
 
 
-# The paper's set-up (ERRATA.md's prototype, verified in tests/test_features.py).
+# The paper's set-up, rebuilt: robots/arm4dof/README.md (checked in tests/test_features.py).
 PAPER_Q0 = (0.0, -0.918, math.pi / 6, 1.553)
 PAPER_CENTER = (0.6, -0.05, 0.55)
 PAPER_EYES = ((1.6, 0.10, 0.65), (1.6, -0.20, 0.65))

@@ -195,8 +195,43 @@ def place_stereo(
             geometry; kept as a guard, and names the worst sample).
         FrameNotFound: ``frame`` is not in the model.
     """
-    from sparedof.camera import PinholeCamera
+    _check_view(baseline_deg, elevation_deg, border, width, height, distance, f)
+    pts = workspace_samples(
+        robot, frame, q0, offset=offset, spread=spread, samples=samples, seed=seed
+    )
+    if extra_points is not None:
+        extra = np.array(extra_points, dtype=float).reshape(-1, 3)
+        check_finite("extra_points", extra)
+        pts = np.vstack([pts, extra])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    center = 0.5 * (lo + hi)
+    radius = max(float(np.max(np.linalg.norm(pts - center, axis=1))), 0.02)
+    half_px = 0.5 * min(int(width), int(height)) * (1.0 - border)
+    distance, f = _frame_sphere(radius, half_px, distance, f)
+    cams = _stereo_pair(
+        center, distance, f, baseline_deg, elevation_deg, int(width), int(height), names
+    )
+    return Placement(
+        cameras=cams,
+        center=center,
+        radius=radius,
+        distance=distance,
+        f=f,
+        samples=pts,
+        min_border_px=_min_border(cams, pts),
+    )
 
+
+def _check_view(
+    baseline_deg: float,
+    elevation_deg: float,
+    border: float,
+    width: int,
+    height: int,
+    distance: float | None,
+    f: float | None,
+) -> None:
+    """ConfigurationError unless every viewing argument of :func:`place_stereo` is in range."""
     if not 0.0 < baseline_deg < 180.0:
         raise ConfigurationError(f"baseline_deg must be in (0, 180) deg, got {baseline_deg}")
     if not -80.0 <= elevation_deg <= 80.0:
@@ -210,21 +245,19 @@ def place_stereo(
     if f is not None and not (math.isfinite(f) and f > 0):
         raise ConfigurationError(f"f must be > 0 px, got {f}")
 
-    pts = workspace_samples(
-        robot, frame, q0, offset=offset, spread=spread, samples=samples, seed=seed
-    )
-    if extra_points is not None:
-        extra = np.array(extra_points, dtype=float).reshape(-1, 3)
-        check_finite("extra_points", extra)
-        pts = np.vstack([pts, extra])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    center = 0.5 * (lo + hi)
-    radius = max(float(np.max(np.linalg.norm(pts - center, axis=1))), 0.02)
 
-    half_px = 0.5 * min(int(width), int(height)) * (1.0 - border)
-    min_distance = max(0.8, 2.0 * radius)
+def _frame_sphere(
+    radius: float, half_px: float, distance: float | None, f: float | None
+) -> tuple[float, float]:
+    """(distance m, f px) so that a sphere of ``radius`` m fills ``half_px`` of the half-image.
+
+    Raises:
+        ConfigurationError: the distance is inside the sphere, or the given distance
+            and f together cannot frame it.
+    """
     if f is None:
         if distance is None:
+            min_distance = max(0.8, 2.0 * radius)
             distance = max(min_distance, radius / math.sin(math.atan(half_px / 800.0)))
         if distance <= radius:
             raise ConfigurationError(
@@ -240,8 +273,22 @@ def place_stereo(
             f"(sphere of radius {radius:.3f} m); move them back to "
             f"{radius / math.sin(math.atan(half_px / f)):.3f} m or shorten f"
         )
+    return float(distance), float(f)
 
-    # view from the side away from the base; straight above the base: from +x
+
+def _stereo_pair(
+    center: np.ndarray,
+    distance: float,
+    f: float,
+    baseline_deg: float,
+    elevation_deg: float,
+    width: int,
+    height: int,
+    names: tuple[str, str],
+) -> tuple[PinholeCamera, PinholeCamera]:
+    """Two cameras aimed at ``center``, from the side away from the base (from +x above it)."""
+    from sparedof.camera import PinholeCamera
+
     horizontal = np.array([center[0], center[1]])
     azimuth = math.atan2(horizontal[1], horizontal[0]) if np.hypot(*horizontal) > 0.05 else 0.0
     half_base = math.radians(baseline_deg) / 2.0
@@ -251,16 +298,18 @@ def place_stereo(
         eye = _look_from(center, azimuth + sign * half_base, elevation, distance)
         cams.append(
             PinholeCamera.looking_at(
-                eye,
-                center,
-                up=(0.0, 0.0, 1.0),
-                f=f,
-                width=int(width),
-                height=int(height),
-                name=name,
+                eye, center, up=(0.0, 0.0, 1.0), f=f, width=width, height=height, name=name
             )
         )
+    return cams[0], cams[1]
 
+
+def _min_border(cams: Sequence[PinholeCamera], pts: np.ndarray) -> float:
+    """Smallest distance of any point's pixel to an image edge, px.
+
+    Raises:
+        NotVisibleError: a point lands outside an image (a guard; names the point).
+    """
     worst = math.inf
     for cam in cams:
         for p in pts:
@@ -273,12 +322,4 @@ def place_stereo(
                     f"({u:.1f}, {v:.1f}) px in {cam.name} ({cam.width}x{cam.height})"
                 )
             worst = min(worst, margin)
-    return Placement(
-        cameras=(cams[0], cams[1]),
-        center=center,
-        radius=radius,
-        distance=float(distance),
-        f=float(f),
-        samples=pts,
-        min_border_px=float(worst),
-    )
+    return float(worst)

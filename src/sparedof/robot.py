@@ -154,6 +154,52 @@ def _joint_kind(shortname: str, nq: int, nv: int) -> str | None:
     return None
 
 
+def _joint_kinds(model: pin.Model) -> list[str]:
+    """ "revolute" | "continuous" | "prismatic" per joint of ``model`` (universe excluded).
+
+    Raises:
+        UnsupportedJointError: a joint that is not 1-DoF (names every such joint).
+    """
+    kinds: list[str] = []
+    bad: list[str] = []
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        kind = _joint_kind(joint.shortname(), joint.nq, joint.nv)
+        if kind is None:
+            bad.append(f"{model.names[jid]!r} ({joint.shortname()})")
+        kinds.append(kind or "")
+    if bad:
+        raise UnsupportedJointError(
+            f"sparedof supports 1-DoF joints only (revolute, continuous, prismatic); "
+            f"unsupported: {', '.join(bad)}. Lock them with locked_joints=..."
+        )
+    return kinds
+
+
+def _limits(
+    model: pin.Model, kinds: list[str], idx_q: list[int], idx_v: list[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q_min, q_max, v_max) per joint, rad | m and rad/s | m/s; ±inf where there is none.
+
+    Continuous joints have no position limits; URDF parsers fill missing limits with
+    huge numbers (beyond 1e10), which count as none.
+    """
+    n = len(kinds)
+    q_min, q_max, v_max = np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf)
+    lo, hi = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    vel = np.asarray(model.velocityLimit)
+    for i, kind in enumerate(kinds):
+        iq, iv = idx_q[i], idx_v[i]
+        if kind != "continuous":
+            q_min[iv], q_max[iv] = lo[iq], hi[iq]
+        if np.isfinite(vel[iv]) and vel[iv] > 0:
+            v_max[iv] = vel[iv]
+    q_min[q_min < -1e10] = -np.inf
+    q_max[q_max > 1e10] = np.inf
+    v_max[v_max > 1e10] = np.inf
+    return q_min, q_max, v_max
+
+
 class Robot:
     """A kinematic chain of 1-DoF joints, owned as Pinocchio model/data.
 
@@ -188,20 +234,7 @@ class Robot:
         """
         import pinocchio as pin
 
-        kinds: list[str] = []
-        bad: list[str] = []
-        for jid in range(1, model.njoints):
-            joint = model.joints[jid]
-            kind = _joint_kind(joint.shortname(), joint.nq, joint.nv)
-            if kind is None:
-                bad.append(f"{model.names[jid]!r} ({joint.shortname()})")
-            kinds.append(kind or "")
-        if bad:
-            raise UnsupportedJointError(
-                f"sparedof supports 1-DoF joints only (revolute, continuous, prismatic); "
-                f"unsupported: {', '.join(bad)}. Lock them with locked_joints=..."
-            )
-
+        kinds = _joint_kinds(model)
         self.model: pin.Model = pin.Model(model)
         self.data: pin.Data = self.model.createData()
         self.visual_model = None if visual_model is None else visual_model.copy()
@@ -224,21 +257,7 @@ class Robot:
             self._frame_ids.setdefault(frame.name, fid)
         self.frame_names: list[str] = list(self._frame_ids)
 
-        q_min = np.full(self.nv, -np.inf)
-        q_max = np.full(self.nv, np.inf)
-        v_max = np.full(self.nv, np.inf)
-        lo, hi, vel = (np.asarray(m.lowerPositionLimit), np.asarray(m.upperPositionLimit),
-                       np.asarray(m.velocityLimit))  # fmt: skip
-        for i, kind in enumerate(kinds):
-            iq, iv = self._idx_q[i], self._idx_v[i]
-            if kind != "continuous":
-                q_min[iv], q_max[iv] = lo[iq], hi[iq]
-            if np.isfinite(vel[iv]) and vel[iv] > 0:
-                v_max[iv] = vel[iv]
-        # URDF parsers fill missing limits with huge numbers; call them unbounded.
-        q_min[q_min < -1e10] = -np.inf
-        q_max[q_max > 1e10] = np.inf
-        v_max[v_max > 1e10] = np.inf
+        q_min, q_max, v_max = _limits(m, kinds, self._idx_q, self._idx_v)
         self.q_min = readonly(q_min)
         self.q_max = readonly(q_max)
         self.v_max = readonly(v_max)

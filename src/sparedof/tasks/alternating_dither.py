@@ -1,13 +1,9 @@
 """AlternatingDither: a task whose error gets ±amplitude/K on alternate control steps.
 
-Why: once an adaptive task has latched its redundancy, a lower task moving along the
-spared direction N is cancelled by the servo in closed loop, so the estimator never
-sees what J·N has become as the configuration changes (on the paper's arm the true
-null direction turns by about 45° while θ₃ goes from +π/6 to −π/3, and the latched N
-then ends ≈ 23° off). A sign flip every control step (the Nyquist rate) is too fast for
-the servo above to cancel, so the estimator keeps seeing J·N. Its mean is zero, the
-joints it moves wander by at most amplitude·Δt, and its image cost is |J n|·amplitude·Δt,
-which vanishes as N becomes right.
+A zero-mean excitation at the Nyquist rate that the adaptive servo above cannot
+cancel within a step, so its estimator keeps seeing what motion along the spared
+direction does (the paper's case 2, ``tasks/paper_4dof.py``). Why it is needed and
+what it costs: docs/notes/excitation.md.
 """
 
 from __future__ import annotations

@@ -69,6 +69,12 @@ class Task:
         damping: λ of the damped least squares, in task units per rad.
         detections: the redundancy-detection events the task has made, oldest first
             (an adaptive task appends to it; empty for the others).
+
+    Arrays a task returns (``error``, ``jacobian``, ``null_space``) are read-only and
+    stay as they were when the task is called again (tests/test_task_jacobians.py).
+
+    Raises:
+        ConfigurationError: a negative or non-finite gain or damping, a weight <= 0.
     """
 
     name: str
@@ -136,6 +142,11 @@ class LinearTask(Task):
         weight: weight inside a level.
         damping: λ, task units per rad.
         name: task name.
+
+    Raises:
+        ShapeError, NonFiniteError: a constant of the wrong shape (the error must
+            have the Jacobian's rows), or a non-finite constant error.
+        ConfigurationError: as :class:`Task`.
     """
 
     def __init__(

@@ -61,6 +61,12 @@ class FrameTask(Task):
         damping: λ, m/rad.
         weight: weight inside a level.
         name: task name (default the frame's name).
+
+    Raises:
+        FrameNotFound: an unknown frame (lists the valid ones).
+        ConfigurationError: an unknown mode, a pose mode with a point target, a
+            non-finite target, or a mask that selects no row.
+        ShapeError: a target or mask of the wrong shape.
     """
 
     def __init__(

@@ -27,6 +27,11 @@ class ModelVisualServo(Task):
         damping: λ, px/rad (small: the model Jacobian is exact).
         weight: weight inside a level.
         name: task name.
+
+    Raises:
+        ShapeError, NonFiniteError: a constant target of the wrong length or not
+            finite; ``target(t)`` of the wrong length (at the step).
+        NotVisibleError: a point is behind a camera (at the step).
     """
 
     def __init__(

@@ -29,6 +29,13 @@ class Posture(Task):
         weight: weight inside a level.
         damping: λ, rad/rad.
         name: task name.
+
+    Raises:
+        ConfigurationError: n <= 0, an index out of range, a joint selected twice or
+            none, joints/mask with a mapping, or both joints and mask.
+        JointNotFound: an unknown joint name (lists the valid ones).
+        ShapeError, NonFiniteError: a target vector or mask of the wrong shape, or
+            non-finite targets.
     """
 
     def __init__(

@@ -1,42 +1,22 @@
-"""Probe: excite the joint directions an adaptive task has not seen yet.
+"""Probe: excite the joint directions an adaptive task's estimator has not seen yet.
 
-Unknown is not redundant. An adaptive task whose prior Ĵ(0) cannot drive every
-joint direction (an m×n prior with m < n: its row space has dimension m at most)
-never moves the others by its own command, so its estimator knows nothing about
-them. Its detector calls them *unknown* and never spares them (see
-``sparedof.estimation.detectors``). To turn them into known ones, something has to
-move them on purpose: this task.
-
-The probe watches an estimator's excitation E = Σ Δθ Δθᵀ / |Δθ|² (step-equivalents
-per direction) and, while some direction has less than ``threshold``, asks for a
-small multisine joint velocity in the span V of those directions:
+An estimator never spares a direction it has not seen excited (it is *unknown*, not
+redundant). The probe moves those directions on purpose. It reads the estimator's
+excitation E = Σ Δθ Δθᵀ / |Δθ|² (step-equivalents per direction) and, while some
+direction has less than ``threshold``, asks for a small multisine joint velocity in
+the span V of those directions:
 
     v_probe = V Vᵀ a s(t),   s_j(t) = sin(2π f_j t + φ_j),   f_j spread over [f, 2f].
 
-Its Jacobian is Vᵀ (one row per under-excited direction) and its error
-Vᵀ a s(t) / K, so that the stack's K e reproduces v_probe. Put it at the **top** of
-the stack: it then owns those directions while it probes (the adaptive task below
-could not use them anyway: its estimate is still the prior there) and leaves the
-rest to the task. Once every direction is excited (or after ``duration``) it reports
-a single zero row and takes no room at all.
+Its Jacobian is Vᵀ (one row per under-excited direction) and its error Vᵀ a s(t)
+(gain 1, so that the stack's K e is v_probe): its error is a velocity reference, not
+a function of q. Put it at the **top** of the stack. Once every direction is excited
+(or after ``duration``) it is a single zero row and takes no room at all.
+:meth:`Probe.dither` is a never-finishing probe for the lowest level (persistent
+excitation of what the levels above spare).
 
-Two ways to use it (both in ``tasks/panda_cascade.py`` and ``tasks/urdf_swap.py``):
-
-- identification first: ``directions="all"`` for a fixed ``duration`` at the top,
-  with the adaptive tasks switched off (``Switchable``; they keep learning from
-  the motion). The estimate is then right in every direction when they start;
-- persistent excitation (a *dither*): a never-finishing probe (``threshold`` huge)
-  in the lowest level, beside a posture (``resolve.Level([posture, dither])``). It
-  moves only in what the tasks above spared, so it costs them nothing while their
-  spared directions are right, and keeps the estimators seeing that motion there
-  does nothing; without it P winds up along the null space and the latched
-  directions drift.
-
-E is normalised per step, so how fast the probe completes does not depend on its
-amplitude, only on its share of each step's Δθ; a small amplitude (a few
-hundredths of rad/s) is enough when the adaptive task's own command is small, e.g.
-while its target holds still. What probing costs the task is the sensor motion it
-causes, which the task then has to correct: measure it on the task's error.
+Why, the two ways of using it, and what they were measured to do:
+docs/notes/excitation.md.
 """
 
 from __future__ import annotations
@@ -80,6 +60,12 @@ class Probe(Task):
         active: True while some direction is still being probed.
         finished_at: the time the probe finished (all directions excited or
             ``duration`` reached), s; None before.
+        estimator: the estimator it completes.
+
+    Raises:
+        ConfigurationError: an estimator without ``excitation`` or without a
+            detector, a non-positive amplitude, frequency, threshold or duration, a
+            negative start, or an unknown ``directions``.
     """
 
     def __init__(
@@ -145,12 +131,11 @@ class Probe(Task):
         seed: int = 0,
         name: str = "dither",
     ) -> Probe:
-        """A never-finishing multisine over every joint direction, for a low level.
+        """A never-finishing multisine over every joint direction, for the lowest level.
 
-        The stack confines it to what the levels above spare, so it is a persistent
-        excitation of the redundant directions: the estimator keeps seeing that motion
-        along its null space does nothing (without it P winds up there and the latched
-        null space drifts). Put it in the lowest task's ``Level``.
+        The stack confines it to what the levels above spare: a persistent excitation
+        of their redundant directions. Put it in the lowest task's ``Level``
+        (docs/notes/excitation.md). Arguments as for :class:`Probe`.
         """
         return cls(
             estimator,
