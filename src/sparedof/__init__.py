@@ -38,6 +38,7 @@ if TYPE_CHECKING:  # the same names as _LAZY, for type checkers and IDEs
         scenario,
         sim,
         subspace,
+        sweep,
         tasks,
         trajectories,
         viz,
@@ -52,6 +53,7 @@ if TYPE_CHECKING:  # the same names as _LAZY, for type checkers and IDEs
     from sparedof.robot import Robot
     from sparedof.scenario import load_scenario
     from sparedof.sim import FeatureSensor, JointFault, Simulation, TaskSwitch, TaskTruth
+    from sparedof.sweep import run_sweep
     from sparedof.tasks import (
         AdaptiveVisualServo,
         AlternatingDither,
@@ -111,13 +113,14 @@ _LAZY: dict[str, str] = {
     "TaskTruth": "sparedof.sim",
     "Log": "sparedof.log",
     "Detection": "sparedof.log",
-    # scenario files (tasks/*.py)
+    # scenario files (tasks/*.py), and sweeps of them
     "load_scenario": "sparedof.scenario",
+    "run_sweep": "sparedof.sweep",
 }
 _SUBMODULES = (
     "camera", "checks", "cli", "commands", "errors", "estimation", "features", "kernels",
     "log", "placement", "plots", "report", "resolve", "robot", "scenario", "sim", "subspace",
-    "tasks", "trajectories", "viz",
+    "sweep", "tasks", "trajectories", "viz",
 )  # fmt: skip
 
 __all__ = [  # the names of _LAZY and _SUBMODULES (tests/test_package.py checks)
@@ -173,9 +176,11 @@ __all__ = [  # the names of _LAZY and _SUBMODULES (tests/test_package.py checks)
     "report",
     "resolve",
     "robot",
+    "run_sweep",
     "scenario",
     "sim",
     "subspace",
+    "sweep",
     "tasks",
     "trajectories",
     "viz",
