@@ -10,7 +10,7 @@ Two runs, as in the paper's §3.2:
   finds one redundant direction and spares it, and the posture drives θ₃ to −π/3
   while the image error stays as small as in case 1.
 
-Setup (paper §3.1 and ERRATA.md): ρ = 0.8, P(0) = I, Ĵ(0) = 100·[I; I], two points
+Setup (paper §3.1; the arm and cameras: robots/arm4dof/README.md): ρ = 0.8, P(0) = I, Ĵ(0) = 100·[I; I], two points
 on the hand seen by two cameras (8 features), the points moving on a circle of
 0.1 m diameter, 5 s a turn, 10 turns; K = 10 1/s, damping 20 px/rad, posture
 gain 1 1/s; sampling period 33 ms (video rate) by default.
@@ -18,16 +18,11 @@ gain 1 1/s; sampling period 33 ms (video rate) by default.
 Two choices the paper leaves open, measured on this rig (see docs/summary.md):
 
 - ``gap = 0.02``: the gap detector's threshold (also the library's default).
-  σ₃/σ₂ of the true feature Jacobian is only 0.05–0.07 here, so ERRATA's 0.05
-  latches a second, false direction.
+  σ₃/σ₂ of the true feature Jacobian is only 0.05–0.07 here, so 0.05 latches a
+  second, false direction.
 - ``probe = 0.05`` rad/s: a ±probe/K excitation of the posture on alternate control
-  steps (``sparedof.tasks.AlternatingDither``). The true null direction turns by
-  about 45° while θ₃ goes from +π/6 to −π/3. In closed loop the servo cancels the
-  image effect of the motion along the detected direction N, so without excitation
-  the estimator never sees J·N grow and N ends ≈ 23° from the truth. A sign flip
-  every step is too fast for the servo to cancel, so the estimator keeps seeing J·N;
-  its image cost is |J n|·probe·Δt, which vanishes as N becomes right (measured:
-  none). ``--param probe=0`` turns it off.
+  steps (``sparedof.tasks.AlternatingDither``; why, and what it costs:
+  docs/notes/excitation.md). ``--param probe=0`` turns it off.
 
     sparedof run tasks/paper_4dof.py --param case=2 --param detector=pivot --param dt=0.01
     sparedof run tasks/paper_4dof.py --param fault_joint=joint2 --param fault_at=15
