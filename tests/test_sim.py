@@ -232,3 +232,35 @@ def test_truth_names_a_task_of_the_stack(rig) -> None:
         _servo_sim(rig, [TaskTruth("servo", rig.features), TaskTruth("servo")])
     with pytest.raises(errors.ConfigurationError, match="TaskTruth"):
         _servo_sim(rig, [("servo", rig.features)])
+
+
+# ----------------------------------------------------------------- the parts, alone
+def test_plant_clips_and_faulty_joints_ignore_their_command() -> None:
+    from sparedof.sim import Plant
+
+    plant = Plant(np.zeros(3), np.array([1.0, np.inf, 0.0]))  # 0: no limit
+    plant.move(np.array([5.0, -5.0, 7.0]), 0.1)
+    np.testing.assert_allclose(plant.q, [0.1, -0.5, 0.7])
+    plant.fault(1, 0.0)  # locked
+    plant.fault(2, -0.2)  # free, back-driven
+    plant.move(np.array([5.0, 5.0, 5.0]), 0.1)
+    np.testing.assert_allclose(plant.q, [0.2, -0.5, 0.68])
+
+
+def test_schedule_sorts_checks_and_hands_out_due_events(arm4dof: Robot) -> None:
+    from sparedof.sim.events import Schedule, pop_due
+
+    tasks = [Switchable(Posture(arm4dof, {"joint3": GOAL}), on=False)]
+    schedule = Schedule(
+        [JointFault(0.5, "joint2"), TaskSwitch(0.2, "posture")], tasks, arm4dof.joint_index
+    )
+    queue = schedule.pending()
+    assert pop_due(queue, 0.1) == []
+    (switch,) = pop_due(queue, 0.2 - 1e-12)  # due within the 1e-9 s slack
+    assert switch == TaskSwitch(0.2, "posture")
+    schedule.switch(switch)
+    assert tasks[0].active
+    assert pop_due(queue, 1.0) == [JointFault(0.5, "joint2")] and queue == []
+    assert len(schedule.pending()) == 2  # every run gets the whole schedule again
+    with pytest.raises(errors.ConfigurationError, match="TaskSwitch or a JointFault"):
+        Schedule([("posture", 0.1)], tasks, arm4dof.joint_index)  # type: ignore[list-item]
