@@ -82,6 +82,12 @@ class Simulation:
             (``NotVisibleError``), or ``"stop"``: the run ends early, the log keeps
             the steps done and ``meta["stopped"]`` says why.
 
+    Attributes:
+        robot, stack, dt, q0, n, meta, on_not_visible: as given (q0 a checked copy).
+        events: the events, checked, earliest first.
+        truth: ``{task name: TaskTruth}``, in stack order.
+        live: the ``LiveView`` of the last run with ``viz=True`` (None before).
+
     Raises:
         ConfigurationError: dt <= 0, an event of an unknown mode or time < 0, a
             switch of a task that is not ``Switchable``, an unknown
