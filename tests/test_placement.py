@@ -81,7 +81,7 @@ def test_given_distance_or_focal_length(panda: Robot) -> None:
 def test_bad_input(panda: Robot) -> None:
     with pytest.raises(errors.FrameNotFound, match="panda_hand_tcp"):
         place_stereo(panda, "hand_tpc", READY)
-    with pytest.raises(errors.ShapeError, match=r"q0: expected shape \(7\), got \(6,\)"):
+    with pytest.raises(errors.ShapeError, match=r"q0: expected shape \(7,\), got \(6,\)"):
         place_stereo(panda, "panda_hand_tcp", READY[:6])
     with pytest.raises(errors.ConfigurationError, match="baseline_deg"):
         place_stereo(panda, "panda_hand_tcp", READY, baseline_deg=0.0)

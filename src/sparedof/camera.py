@@ -12,13 +12,12 @@ every method that needs a value (:meth:`~PinholeCamera.pixel`,
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from sparedof.checks import readonly
+from sparedof.checks import as_vector, positive, readonly
 from sparedof.errors import (
     ConfigurationError,
     NotVisibleError,
@@ -51,14 +50,6 @@ class Projection(NamedTuple):
     depth: float
     in_front: bool
     in_image: bool
-
-
-def _vec(name: str, value: Any, n: int) -> np.ndarray:
-    a = np.array(value, dtype=float)
-    if a.shape != (n,):
-        raise ShapeError(name, f"({n},)", a.shape)
-    check_finite(name, a)
-    return a
 
 
 def _pose(name: str, value: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -122,12 +113,10 @@ class PinholeCamera:
     ) -> None:
         values = {"fx": fx, "fy": fy, "cx": cx, "cy": cy, "width": width, "height": height}
         for key, v in values.items():
-            try:
-                x = float(v)
-            except (TypeError, ValueError):
-                raise ConfigurationError(f"camera {key} must be a number, got {v!r}") from None
-            if not math.isfinite(x) or (key not in ("cx", "cy") and x <= 0):
-                raise ConfigurationError(f"camera {key} must be finite and > 0, got {v!r}")
+            if key in ("cx", "cy"):  # anywhere, even outside the image, but finite
+                as_vector(f"camera {key} (px)", [v], 1)
+            else:
+                positive(f"camera {key} (px)", v)
         self.fx, self.fy, self.cx, self.cy = float(fx), float(fy), float(cx), float(cy)
         self.width, self.height = int(width), int(height)
         self.name = str(name)
@@ -172,7 +161,7 @@ class PinholeCamera:
         Raises:
             ConfigurationError: ``eye == target`` or ``up`` parallel to the optical axis.
         """
-        e, g, u = _vec("eye", eye, 3), _vec("target", target, 3), _vec("up", up, 3)
+        e, g, u = as_vector("eye", eye, 3), as_vector("target", target, 3), as_vector("up", up, 3)
         z = g - e
         dist = float(np.linalg.norm(z))
         if dist < 1e-9:
@@ -299,7 +288,7 @@ class PinholeCamera:
         return R.T @ (p - t)
 
     def _check_point(self, p_world: Any) -> np.ndarray:
-        return _vec("p_world", p_world, 3)
+        return as_vector("p_world", p_world, 3)
 
     def project(self, p_world: Any, q: Any = None) -> Projection:
         """Project a world point (3,), m. Never raises for a point behind: it flags it."""

@@ -27,7 +27,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sparedof.errors import ConfigurationError, NotVisibleError, check_finite, check_shape
+from sparedof.checks import as_vector, non_negative, positive
+from sparedof.errors import ConfigurationError, NotVisibleError, check_finite
 
 if TYPE_CHECKING:
     from sparedof.camera import PinholeCamera
@@ -112,20 +113,16 @@ def workspace_samples(
         ShapeError, NonFiniteError, ConfigurationError: on bad arguments.
         FrameNotFound: ``frame`` is not in the model (lists the valid frames).
     """
-    q0 = np.array(q0, dtype=float)
-    check_shape("q0", q0, (robot.nv,))
-    check_finite("q0", q0)
-    if not (math.isfinite(spread) and spread >= 0.0):
-        raise ConfigurationError(f"spread must be a finite value >= 0 rad, got {spread}")
-    if int(samples) < 1:
-        raise ConfigurationError(f"samples must be >= 1, got {samples}")
+    q0 = as_vector("q0", q0, robot.nv)
+    spread = non_negative("spread (rad | m)", spread)
+    samples = positive("samples", samples, integer=True)
     robot.frame_id(frame)  # FrameNotFound before any work
     rng = np.random.default_rng(seed)
     half = _joint_spread(robot, spread)
     lo = np.asarray(robot.q_min, dtype=float)
     hi = np.asarray(robot.q_max, dtype=float)
-    out = np.empty((int(samples), 3))
-    for i in range(int(samples)):
+    out = np.empty((samples, 3))
+    for i in range(samples):
         q = q0 if i == 0 else np.clip(q0 + half * rng.uniform(-1.0, 1.0, q0.shape), lo, hi)
         out[i] = robot.frame_position(q, frame, offset)
     return out
@@ -240,10 +237,10 @@ def _check_view(
         raise ConfigurationError(f"border must be in [0, 0.9], got {border}")
     if int(width) < 16 or int(height) < 16:
         raise ConfigurationError(f"image must be at least 16x16 px, got {width}x{height}")
-    if distance is not None and not (math.isfinite(distance) and distance > 0):
-        raise ConfigurationError(f"distance must be > 0 m, got {distance}")
-    if f is not None and not (math.isfinite(f) and f > 0):
-        raise ConfigurationError(f"f must be > 0 px, got {f}")
+    if distance is not None:
+        positive("distance (m)", distance)
+    if f is not None:
+        positive("f (px)", f)
 
 
 def _frame_sphere(
