@@ -2,8 +2,8 @@
 
 The harness finds the task types itself (every subclass of ``tasks.base.Task`` defined
 in a ``sparedof`` module), so a new task type is checked without a new test: it only
-needs an entry in ``FACTORIES`` saying how to build it on a real robot. A task type
-without one fails here, with a message saying so.
+needs an entry in ``FACTORIES`` (by class name) saying how to build it on a real
+robot. A task type without one fails here, with a message saying so.
 
 The contract checked (docs/architecture.md, "tasks/"): e = x_d − x and J = dx/dq, so
 the central difference (e(q − h uᵢ) − e(q + h uᵢ)) / 2h is column i of J. Each
@@ -141,18 +141,17 @@ def _limit_avoidance(r: Robots) -> tuple[Task, np.ndarray]:
     return limits.avoidance, q
 
 
+#: by class name (a task type that moves to another module keeps its entry)
 FACTORIES: dict[str, Case] = {
-    "sparedof.tasks.base.LinearTask": Case(_linear),
-    "sparedof.tasks.posture.Posture": Case(_posture),
-    "sparedof.tasks.frame.FrameTask": Case(_frame_pose),
-    "sparedof.tasks.model_servo.ModelVisualServo": Case(_model_servo),
-    "sparedof.tasks.adaptive_servo.AdaptiveVisualServo": Case(
-        _adaptive_servo, readonly_owner="tracker"
-    ),
-    "sparedof.tasks.probe.Probe": Case(_probe, kind="velocity"),
-    "sparedof.tasks.alternating_dither.AlternatingDither": Case(_dither),
-    "sparedof.tasks.switchable.Switchable": Case(_switchable),
-    "sparedof.tasks.joint_limits.LimitAvoidance": Case(_limit_avoidance, readonly_owner="resolve"),
+    "LinearTask": Case(_linear),
+    "Posture": Case(_posture),
+    "FrameTask": Case(_frame_pose),
+    "ModelVisualServo": Case(_model_servo),
+    "AdaptiveVisualServo": Case(_adaptive_servo, readonly_owner="tracker"),
+    "Probe": Case(_probe, kind="velocity"),
+    "AlternatingDither": Case(_dither),
+    "Switchable": Case(_switchable),
+    "LimitAvoidance": Case(_limit_avoidance, readonly_owner="resolve"),
 }
 
 
@@ -165,17 +164,17 @@ def _import_all() -> None:
 
 
 def task_types() -> list[type[Task]]:
-    """Every subclass of Task defined in a sparedof module, by qualified name."""
+    """Every subclass of Task defined in a sparedof module."""
     _import_all()
-    found: dict[str, type[Task]] = {}
+    found: list[type[Task]] = []
     todo: list[type[Task]] = [Task]
     while todo:
         cls = todo.pop()
         for sub in cls.__subclasses__():
             todo.append(sub)
-            if sub.__module__.startswith("sparedof."):
-                found[_key(sub)] = sub
-    return [found[k] for k in sorted(found)]
+            if sub.__module__.startswith("sparedof.") and sub not in found:
+                found.append(sub)
+    return sorted(found, key=_key)
 
 
 def _key(cls: type) -> str:
@@ -188,11 +187,15 @@ def robots(arm4dof: Robot, panda: Robot) -> Robots:
 
 
 def _case(cls: type[Task]) -> Case:
-    case = FACTORIES.get(_key(cls))
+    twins = [_key(c) for c in task_types() if c.__name__ == cls.__name__]
+    if len(twins) > 1:
+        pytest.fail(f"two task types are called {cls.__name__}: {twins}; rename one")
+    case = FACTORIES.get(cls.__name__)
     if case is None:
         pytest.fail(
-            f"no factory for the task type {_key(cls)}: add an entry to FACTORIES in "
-            "tests/test_task_jacobians.py (how to build it on a real robot, and at which q)"
+            f"no factory for the task type {_key(cls)}: add an entry "
+            f"{cls.__name__!r} to FACTORIES in tests/test_task_jacobians.py "
+            "(how to build it on a real robot, and at which q)"
         )
     return case
 
@@ -206,12 +209,10 @@ def _step(task: Task, t: float, q: np.ndarray) -> tuple[State, np.ndarray]:
 
 # ----------------------------------------------------------------- checks
 def test_every_task_type_is_found() -> None:
-    names = {_key(c) for c in task_types()}
-    assert {
-        "sparedof.tasks.posture.Posture",
-        "sparedof.tasks.frame.FrameTask",
-        "sparedof.tasks.probe.Probe",
-    } <= names
+    names = {c.__name__ for c in task_types()}
+    assert {"Posture", "FrameTask", "Probe", "AdaptiveVisualServo", "Switchable"} <= names
+    stale = sorted(set(FACTORIES) - names)
+    assert not stale, f"FACTORIES has entries for task types that no longer exist: {stale}"
 
 
 def finite_differences(task: Task, q: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray]:
@@ -292,5 +293,5 @@ def test_a_task_type_without_a_factory_fails_with_a_message(robots: Robots) -> N
     class Unlisted(Task):
         pass
 
-    with pytest.raises(pytest.fail.Exception, match="add an entry to FACTORIES"):
+    with pytest.raises(pytest.fail.Exception, match="add an entry 'Unlisted' to FACTORIES"):
         _case(Unlisted)
