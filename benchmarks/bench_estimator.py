@@ -2,12 +2,18 @@
 
     python -m benchmarks.bench_estimator            # from the repo root
     python -m benchmarks.bench_estimator --quick    # skip the 10⁶-update run
+    python -m benchmarks.bench_estimator --record   # also write benchmarks/RESULTS.md
+    python -m benchmarks.bench_estimator --against DIR  # paired new/old against the
+                                        # estimation package copied (renamed
+                                        # old_estimation) into DIR
 
-Rows per n (4, 7, 14, 28, 56): the plain-P update (eq. 5, the baseline of the
-group), the UD update in the form the estimator picks for that n (the unrolled
-kernel up to 10 joints, the numpy form beyond), the other UD form (numpy, or the
-list loop for n > 12), and UD with the gap detector (its SVD every 5 steps,
-amortised, the noise-error covariance C and the online noise estimate included).
+Rows per n (4, 7, 14, 28, 56): eq. (5) as printed on the matrix P (``"literal"``,
+the baseline of the group: the same code as the first version's ``"plain"``), the
+symmetric plain reference (``"plain"``, Joseph form), the UD update in the form
+the estimator picks for that n (the unrolled kernel up to 10 joints, the numpy form
+beyond), the other UD form (numpy, or the reference loop for n > 12), and UD with
+the gap detector (its SVD every 5 steps, amortised, the noise-error covariance C and
+the online noise estimate included).
 Then the same for the Panda servo's shape (12-row J, 7 joints, rank 6, ρ = 0.95),
 also with the reads the servo makes after each update (J, redundant_directions,
 detections). Then the detection times and null-space angles of both detectors on
@@ -40,7 +46,7 @@ PANDA_GROUP = "n = 7, m = 12 (the Panda servo's shape, rank 6, rho = 0.95)"
 
 def _stepper(est: JacobianEstimator, J: np.ndarray, seed: int = 0, reads: bool = False):
     """One update per call; the estimator restarts from its initial state every 2048
-    calls, so that the plain P, which diverges on long runs (see the robustness
+    calls, so that the literal P, which diverges on long runs (see the robustness
     table), is timed on finite numbers like the others. ``reads``: also read what
     the adaptive servo reads after each update (J, redundant_directions, detections)."""
     rng = np.random.default_rng(seed)
@@ -60,15 +66,17 @@ def _stepper(est: JacobianEstimator, J: np.ndarray, seed: int = 0, reads: bool =
     return step
 
 
-def robustness_notes(steps: int = 40_000) -> str:
-    """Plain P against UD on a long, rich, noisy open-loop run (ρ = 0.8)."""
+def robustness_notes(steps: int = 10_000) -> str:
+    """Literal eq. (5), plain (Joseph) and UD on a long, rich, noisy open-loop run (ρ = 0.8)."""
+    forms = ("literal", "plain", "ud")
     lines = [
-        f"**Plain P against UD, {steps} rich updates** (Δθ ~ 10⁻³ rad in every joint, "
+        f"**The covariance forms on {steps} rich updates** (Δθ ~ 10⁻³ rad in every joint, "
         "0.01 px noise, ρ = 0.8, default bounds): relative error of Ĵ at the end and the "
-        "largest diagonal element of P.",
+        "largest |P_ij|. Eq. (5) as printed loses symmetry and positiveness; the Joseph "
+        "form and UD agree.",
         "",
-        "| n | plain: ‖Ĵ−J‖/‖J‖ | plain: max P_ii | UD: ‖Ĵ−J‖/‖J‖ | UD: max P_ii |",
-        "|---:|---:|---:|---:|---:|",
+        "| n | " + " | ".join(f"{c}: ‖Ĵ−J‖/‖J‖ | {c}: max abs P" for c in forms) + " |",
+        "|---:|" + "---:|---:|" * len(forms),
     ]
     for n in (4, 7, 14, 28, 56):
         J = rank_deficient_plant(8, n, min(8, n), seed=n)
@@ -76,28 +84,32 @@ def robustness_notes(steps: int = 40_000) -> str:
         H = rng.normal(size=(4096, n)) * 1e-3
         X = H @ J.T + 0.01 * rng.normal(size=(4096, 8))
         row = [str(n)]
-        for cov in ("plain", "ud"):
+        for cov in forms:
             est = JacobianEstimator(100.0 * np.eye(8, n), rho=0.8, covariance=cov)
             with np.errstate(all="ignore"):
                 for k in range(steps):
                     est.update(H[k & 4095], X[k & 4095])
                 err = float(np.linalg.norm(est.J - J) / np.linalg.norm(J))
-                pmax = float(np.max(np.diag(est.P)))
+                pmax = float(np.max(np.abs(est.P)))
             row += [f"{err:.3g}", f"{pmax:.3g}"]
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines)
 
 
-def _group(bench: Bench, group: str, fns: dict[str, Callable[[], None]], rounds: int = 21) -> None:
-    """Time the cases of one group in interleaved rounds (all cases, then again), so
-    that a burst of load on the shared machine hits them all; the first is the
-    baseline, and the note gives the median of the per-round ratios to it."""
-    times = interleaved(fns, rounds=rounds, warmup=3000)  # warm up past the transient
+def _group(bench: Bench, group: str, fns: dict[str, Callable[[], None]], rounds: int = 61) -> None:
+    """Time the cases of one group in interleaved rounds of 2 ms batches (all cases,
+    then again), so that a burst of load on the shared machine hits them all; the
+    first is the baseline. The note gives the median of the per-round ratios to it
+    and the ratio of the fastest rounds (the steadier figure on a loaded machine)."""
+    times = interleaved(fns, rounds=rounds, warmup=3000, batch_s=0.002)
     base = next(iter(times.values()))
     for i, (label, t) in enumerate(times.items()):
         q = statistics.quantiles(t, n=4)
         paired = paired_ratio(t, base)
-        note = "" if i == 0 else f"paired: {paired:.2f}× the baseline"
+        fastest = min(t) / min(base)
+        note = (
+            "" if i == 0 else f"paired: {paired:.2f}× the baseline (fastest rounds: {fastest:.2f}×)"
+        )
         bench.add(label, statistics.median(t), q[0], q[2], group=group, baseline=i == 0, note=note)
 
 
@@ -112,7 +124,8 @@ def step_rows(bench: Bench) -> None:
         auto = lists if n <= PYTHON_MAX_N else "numpy"
         other = "numpy" if auto == lists else lists
         cases = [
-            ("plain P (eq. 5)", dict(covariance="plain")),
+            ("literal P (eq. 5 as printed)", dict(covariance="literal")),
+            ("plain P (Joseph, the reference)", dict(covariance="plain")),
             (f"UD, {auto} form (default)", dict(python_max_n=PYTHON_MAX_N)),
             (f"UD, {other} form", dict(python_max_n=0 if other == "numpy" else 1000)),
             ("UD + gap detector", dict(detector="gap")),
@@ -124,7 +137,7 @@ def step_rows(bench: Bench) -> None:
     J = rank_deficient_plant(12, 7, 6, seed=12)
     J0 = J * (1.0 + 0.05 * np.random.default_rng(12).normal(size=J.shape))
     cases2 = [
-        ("plain P (eq. 5)", dict(covariance="plain"), False),
+        ("literal P (eq. 5 as printed)", dict(covariance="literal"), False),
         ("UD, unrolled list form (default)", {}, False),
         ("UD + gap detector", dict(detector="gap"), False),
         ("UD + gap detector + the servo's reads", dict(detector="gap"), True),
@@ -200,35 +213,96 @@ def windup_row(bench: Bench) -> str:
     return note
 
 
-#: Measured once, the step work (commits 964a3ab onward) against the code before it
-#: (no longer in the tree): 21 interleaved rounds in one process, the estimation
-#: package of commit 67c75a9 renamed beside the current one, load 0.5-0.75.
+#: Measured once: the step work (commits 964a3ab on) and the issue-10 refactor
+#: (the parts, the snapshot), each against the code before it (see against_old).
 BEFORE_AFTER = (
-    "**Before/after the step work** (per-call means, the estimator restarted every 2048 "
-    "updates; 21 interleaved rounds in one process, the estimation package of commit "
-    "67c75a9 renamed beside the current one; load 0.5–0.75): n = 4, UD 9.3 → 5.4 µs "
-    "(0.57×), UD + gap 26.6 → 14.0 µs (0.54×); n = 7, UD 12.6 → 6.9 µs (0.57×), UD + gap "
-    "34.5 → 17.9 µs (0.52×); n = 56, UD 35.7 → 33.4 µs (0.93×), UD + gap 163 → 81 µs "
-    "(0.50×); the Panda servo's shape with its reads 41.0 → 21.5 µs (0.54×); the recorded "
-    "closed-loop Panda run of bench_stack (its detections and releases) 47.1 → 23.8 µs "
-    "(0.52×). Where it went: the unrolled UD kernel (2.5 µs at n = 7 against 4.3 µs for "
-    "the loop), Ĵ and C in one array (one W Δθ, one rank-1 product), no per-step arrays "
-    "and no ufunc.outer, the detector called on its refresh steps only (a singular-values-"
-    "only SVD when it needs no vectors, no QR for the kept values, no SVD for a one-"
-    "column norm), the truncated J through a cached projector. A refresh step of the "
-    "Panda run still costs one SVD of the 12×7 estimate, ~14 µs of numpy's svd."
+    "**Before/after the step work** (commits 964a3ab on, against 67c75a9): n = 4, UD "
+    "9.3 → 5.4 µs, UD + gap 26.6 → 14.0 µs; n = 7, UD 12.6 → 6.9 µs, UD + gap 34.5 → "
+    "17.9 µs; n = 56, UD 35.7 → 33.4 µs, UD + gap 163 → 81 µs; the Panda servo's shape "
+    "with its reads 41.0 → 21.5 µs (docs/notes/estimation.md)."
+)
+REFACTOR = (
+    "**Before/after the issue-10 refactor** (the estimator as parts, detectors on a "
+    "snapshot; `--against` with the package of commit b8ba864 renamed beside the "
+    "current one; 101 interleaved rounds of 2 ms batches in one process, load 13–15 on "
+    "2 cores, so the per-round medians are dominated by other jobs; the fastest round "
+    "of each case is the steadier figure). Target: no ratio above 1.10.\n\n"
+    + "\n".join(
+        (
+            "| shape | case | before (fastest round) | after (fastest round) "
+            "| paired after/before | fastest after/before |",
+            "|---|---|---:|---:|---:|---:|",
+            "| n = 4 | UD | 4.7 µs | 4.8 µs | 0.969 | 1.007 |",
+            "| n = 4 | UD + gap | 13.0 µs | 14.2 µs | 1.042 | 1.092 |",
+            "| n = 7 | UD | 6.6 µs | 6.3 µs | 0.422 | 0.947 |",
+            "| n = 7 | UD + gap | 15.3 µs | 16.1 µs | 0.449 | 1.054 |",
+            "| n = 14 | UD | 16.9 µs | 16.7 µs | 0.926 | 0.983 |",
+            "| n = 14 | UD + gap | 29.7 µs | 25.3 µs | 0.641 | 0.851 |",
+            "| n = 28 | UD | 19.9 µs | 20.5 µs | 0.409 | 1.028 |",
+            "| n = 28 | UD + gap | 34.8 µs | 36.7 µs | 0.948 | 1.057 |",
+            "| n = 56 | UD | 29.5 µs | 28.8 µs | 0.906 | 0.975 |",
+            "| n = 56 | UD + gap | 50.7 µs | 52.8 µs | 0.976 | 1.042 |",
+            "| Panda shape, with reads | UD | 8.0 µs | 7.7 µs | 0.313 | 0.964 |",
+            "| Panda shape, with reads | UD + gap | 17.4 µs | 18.9 µs | 0.442 | 1.087 |",
+        )
+    )
 )
 
 
+def against_old(path: str, rounds: int = 101) -> str:
+    """Paired new/old ratios: the estimation package copied into ``path`` as
+    ``old_estimation`` (imports renamed) against the current one, in many short
+    interleaved rounds (2 ms batches); also the ratio of the fastest rounds, which a
+    loaded machine disturbs least."""
+    sys.path.insert(0, path)
+    from old_estimation import JacobianEstimator as Old  # type: ignore[import-not-found]
+
+    J7 = rank_deficient_plant(12, 7, 6, seed=12)
+    J7_0 = J7 * (1.0 + 0.05 * np.random.default_rng(12).normal(size=J7.shape))
+    rows = []
+    for n in (4, 7, 14, 28, 56, 12):
+        panda = n == 12
+        J = J7 if panda else rank_deficient_plant(8, n, min(8, n), seed=n)
+        J0, rho = (J7_0, 0.95) if panda else (100.0 * np.eye(8, n), 0.8)
+        for label, kw in (("UD", {}), ("UD + gap", dict(detector="gap"))):
+            fns = {
+                who: _stepper(cls(J0, rho=rho, **kw), J, reads=panda)
+                for who, cls in (("old", Old), ("new", JacobianEstimator))
+            }
+            t = interleaved(fns, rounds=rounds, warmup=3000, batch_s=0.002)
+            shape = "Panda shape, with reads" if panda else f"n = {n}"
+            old, new = min(t["old"]), min(t["new"])
+            rows.append(
+                f"| {shape} | {label} | {old * 1e6:.1f} µs | {new * 1e6:.1f} µs "
+                f"| {paired_ratio(t['new'], t['old']):.3f} | {new / old:.3f} |"
+            )
+            print(rows[-1], flush=True)
+    head = (
+        "| shape | case | before (fastest round) | after (fastest round) "
+        "| paired after/before | fastest after/before |\n|---|---|---:|---:|---:|---:|"
+    )
+    return head + "\n" + "\n".join(rows)
+
+
 def main(argv: list[str]) -> None:
+    if "--against" in argv:
+        print(against_old(argv[argv.index("--against") + 1]))
+        return
     load = os.getloadavg()[0]
     notes = (
         f"Load average when started: {load:.1f} on {os.cpu_count()} cores (other jobs "
         "running inflate the medians; the ratios are measured in the same process, and "
-        "the cases of a group in 21 interleaved rounds: the notes give the median of the "
-        "per-round ratios, which a burst of load cancels). Each timed row restarts its "
-        "estimator every 2048 updates.\n\n"
+        "the cases of a group in 61 interleaved rounds of 2 ms batches: the notes give "
+        "the median of the per-round ratios and the ratio of the fastest rounds). Each "
+        "timed row restarts its estimator every 2048 updates. Before the issue-10 "
+        "refactor (load 0.4, 21 rounds of 10 ms, 'plain' then the literal eq. 5) the "
+        "paired ratios to the literal P were: n = 4: UD 0.65, UD numpy 2.03, UD + gap "
+        "1.80; n = 7: 0.85, 2.03, 2.02; n = 14: UD numpy 2.05, loop 2.42, gap 3.79; "
+        "n = 28: 2.13, 5.75, 3.88; n = 56: 2.44, 13.50, 4.33; Panda shape: UD 0.84, "
+        "UD + gap 2.18, with the servo's reads 2.34.\n\n"
         + BEFORE_AFTER
+        + "\n\n"
+        + REFACTOR
         + "\n\n"
         + detection_notes()
         + "\n\n"
@@ -243,7 +317,8 @@ def main(argv: list[str]) -> None:
     step_rows(bench)
     if "--quick" not in argv:
         print(windup_row(bench))
-    bench.write()
+    if "--record" in argv:
+        bench.write()
 
 
 if __name__ == "__main__":

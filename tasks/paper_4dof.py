@@ -10,10 +10,11 @@ Two runs, as in the paper's §3.2:
   finds one redundant direction and spares it, and the posture drives θ₃ to −π/3
   while the image error stays as small as in case 1.
 
-Setup (paper §3.1; the arm and cameras: robots/arm4dof/README.md): ρ = 0.8, P(0) = I, Ĵ(0) = 100·[I; I], two points
-on the hand seen by two cameras (8 features), the points moving on a circle of
-0.1 m diameter, 5 s a turn, 10 turns; K = 10 1/s, damping 20 px/rad, posture
-gain 1 1/s; sampling period 33 ms (video rate) by default.
+Setup (paper §3.1; the arm and cameras: robots/arm4dof/README.md): ρ = 0.8,
+P(0) = I, Ĵ(0) = 100·[I; I], two points on the hand seen by two cameras (8
+features), the points moving on a circle of 0.1 m diameter, 5 s a turn, 10 turns;
+K = 10 1/s, damping 20 px/rad, posture gain 1 1/s; sampling period 33 ms (video
+rate) by default.
 
 Two choices the paper leaves open, measured on this rig (see docs/summary.md):
 

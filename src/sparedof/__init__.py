@@ -21,6 +21,7 @@ __version__ = "0.1.0"
 
 if TYPE_CHECKING:  # the same names as _LAZY, for type checkers and IDEs
     from sparedof import (
+        atomic,
         camera,
         checks,
         cli,
@@ -118,9 +119,9 @@ _LAZY: dict[str, str] = {
     "run_sweep": "sparedof.sweep",
 }
 _SUBMODULES = (
-    "camera", "checks", "cli", "commands", "errors", "estimation", "features", "kernels",
-    "log", "placement", "plots", "report", "resolve", "robot", "scenario", "sim", "subspace",
-    "sweep", "tasks", "trajectories", "viz",
+    "atomic", "camera", "checks", "cli", "commands", "errors", "estimation", "features",
+    "kernels", "log", "placement", "plots", "report", "resolve", "robot", "scenario", "sim",
+    "subspace", "sweep", "tasks", "trajectories", "viz",
 )  # fmt: skip
 
 __all__ = [  # the names of _LAZY and _SUBMODULES (tests/test_package.py checks)
@@ -159,6 +160,7 @@ __all__ = [  # the names of _LAZY and _SUBMODULES (tests/test_package.py checks)
     "Task",
     "TaskSwitch",
     "TaskTruth",
+    "atomic",
     "camera",
     "checks",
     "cli",

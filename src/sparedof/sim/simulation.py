@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 import numpy as np
 
+from sparedof.checks import positive
 from sparedof.errors import (
     ConfigurationError,
     JointNotFound,
@@ -81,17 +82,22 @@ class Simulation:
         on_not_visible: what a point going behind a camera does: ``"raise"``
             (``NotVisibleError``), or ``"stop"``: the run ends early, the log keeps
             the steps done and ``meta["stopped"]`` says why.
+        log_every: keep one step in ``log_every`` in the log (a positive integer; the
+            tasks' metrics are computed on those steps only). However long the run, the
+            log is held in bounded memory (``sparedof.log.LogRecorder`` spools a large
+            one to disk); a run whose log fits neither is refused at its first step.
 
     Attributes:
-        robot, stack, dt, q0, n, meta, on_not_visible: as given (q0 a checked copy).
+        robot, stack, dt, q0, n, meta, on_not_visible, log_every: as given (q0 a
+            checked copy).
         events: the events, checked, earliest first.
         truth: ``{task name: TaskTruth}``, in stack order.
         live: the ``LiveView`` of the last run with ``viz=True`` (None before).
 
     Raises:
-        ConfigurationError: dt <= 0, an event of an unknown mode or time < 0, a
-            switch of a task that is not ``Switchable``, an unknown
-            ``on_not_visible``, or a truth entry that is not a TaskTruth.
+        ConfigurationError: dt <= 0, log_every not a positive integer, an event of an
+            unknown mode or time < 0, a switch of a task that is not ``Switchable``,
+            an unknown ``on_not_visible``, or a truth entry that is not a TaskTruth.
         ShapeError: q0 is not of length n.
         NonFiniteError: q0 holds NaN or inf.
         JointNotFound: a fault names an unknown joint.
@@ -109,6 +115,7 @@ class Simulation:
         viz: bool = False,
         meta: Mapping[str, Any] | None = None,
         on_not_visible: NotVisiblePolicy = "raise",
+        log_every: int = 1,
     ) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ConfigurationError(f"dt must be a finite period > 0 s, got {dt}")
@@ -130,6 +137,7 @@ class Simulation:
         self.live: Any = None  # the LiveView of the last run with viz=True
         self.meta: dict[str, Any] = dict(meta or {})
         self.on_not_visible = on_not_visible
+        self.log_every = positive("log_every", log_every, integer=True)
         self.truth = check_truth(truth, self.tasks)
         self._schedule = Schedule(events, self.tasks, self._joint_index)
         self.events: list[Event] = self._schedule.events
@@ -160,17 +168,23 @@ class Simulation:
                 False: none; True: always.
 
         Raises:
-            ConfigurationError: duration <= 0.
+            ConfigurationError: duration <= 0 or shorter than one period dt; at the
+                first step, a log that fits neither memory nor the spool disk.
             NotVisibleError: a feature point went behind a camera (unless
                 ``on_not_visible="stop"``).
             ShapeError: the stack's command is not (n,).
         """
         if not (math.isfinite(duration) and duration > 0.0):
             raise ConfigurationError(f"duration must be a finite time > 0 s, got {duration}")
+        if duration < self.dt:
+            raise ConfigurationError(
+                f"duration {duration:g} s is shorter than one control period dt = {self.dt:g} s"
+            )
         steps = max(1, round(duration / self.dt))
         tasks, dt = self.tasks, self.dt
         meta = self._meta()
-        rec = LogRecorder(self.n, steps, joint_names=list(self.robot.joint_names), meta=meta)
+        names = list(self.robot.joint_names)
+        rec = LogRecorder(self.n, steps, joint_names=names, meta=meta, every=self.log_every)
         bar = Progress(steps, label=str(meta.get("name", "sim")), enabled=progress)
         self.live = live = self._live_view() if self.viz else None
         live_every = max(1, round(1.0 / (30.0 * dt)))
@@ -189,7 +203,8 @@ class Simulation:
                     raise
                 stopped = f"t = {t:.3f} s: {exc}"
                 break
-            rec.record(t, plant.q, cmd, self._metrics(tasks, plant.q, t))
+            metrics = self._metrics(tasks, plant.q, t) if rec.next_kept else None
+            rec.record(t, plant.q, cmd, metrics)
             _record_detections(rec, tasks, seen, k, t, self.n)
             plant.move(cmd, dt)
             if live is not None and k % live_every == 0:
@@ -231,7 +246,7 @@ class Simulation:
     ) -> Log:
         log = rec.finish()
         log.meta["wall_time_s"] = time.perf_counter() - wall0
-        log.meta["steps"] = len(log)
+        log.meta["steps"] = rec.steps  # control steps (the log keeps 1 in log_every)
         if len(log):
             last = State(float(log.t[-1]), log.q[-1])
             log.meta["final"] = final_subspaces(tasks, self.truth, last)

@@ -15,6 +15,23 @@ from sparedof.checks import as_vector, readonly
 from sparedof.errors import ConfigurationError, JointNotFound, ShapeError
 from sparedof.tasks.base import State, Task
 
+# a target beyond this, rad | m, is refused: its squared error would overflow the
+# solver's norms long before it means anything (a target beyond a joint's limits is
+# allowed: it pushes the joint against them, as examples/04 shows)
+MAX_TARGET = 1e6
+
+
+def _check_magnitude(
+    name: str, idx: Sequence[int], names: Sequence[str], values: np.ndarray
+) -> None:
+    """ConfigurationError for a target beyond ±MAX_TARGET."""
+    for j, value in zip(idx, values, strict=True):
+        if not abs(value) <= MAX_TARGET:
+            raise ConfigurationError(
+                f"{name}: target {value:g} of joint {names[j]!r} is beyond "
+                f"±{MAX_TARGET:g} (rad | m)"
+            )
+
 
 class Posture(Task):
     """Drive selected joints θ_S toward θ_S*: error θ* − θ, Jacobian the selection rows.
@@ -31,8 +48,9 @@ class Posture(Task):
         name: task name.
 
     Raises:
-        ConfigurationError: n <= 0, an index out of range, a joint selected twice or
-            none, joints/mask with a mapping, or both joints and mask.
+        ConfigurationError: n <= 0, an index out of range, a target beyond ±1e6
+            (rad | m), a joint selected twice or none, joints/mask with a mapping, or
+            both joints and mask.
         JointNotFound: an unknown joint name (lists the valid ones).
         ShapeError, NonFiniteError: a target vector or mask of the wrong shape, or
             non-finite targets.
@@ -94,6 +112,7 @@ class Posture(Task):
             raise ConfigurationError(f"{name}: a joint is selected twice: {idx}")
         if not idx:
             raise ConfigurationError(f"{name}: no joint selected")
+        _check_magnitude(name, idx, names, np.asarray(values, dtype=float))
         self.n = n
         self.indices: tuple[int, ...] = tuple(idx)
         self.joint_names = tuple(names[i] for i in idx)
