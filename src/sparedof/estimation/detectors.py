@@ -68,7 +68,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -80,6 +80,7 @@ __all__ = [
     "DETECTORS",
     "DetectionEvent",
     "Detector",
+    "DetectorName",
     "GapDetector",
     "PivotDetector",
     "Proposal",
@@ -586,6 +587,7 @@ class PivotDetector(Detector):
         return [Q]
 
 
+DetectorName = Literal["gap", "pivot"]
 DETECTORS: dict[str, type[Detector]] = {"gap": GapDetector, "pivot": PivotDetector}
 
 

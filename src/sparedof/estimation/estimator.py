@@ -40,8 +40,8 @@ import numpy as np
 
 from sparedof.checks import as_array, as_vector, non_negative, readonly
 from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError
-from sparedof.estimation.covariance import PYTHON_MAX_N, make_covariance
-from sparedof.estimation.detectors import DetectionEvent, Detector, make_detector
+from sparedof.estimation.covariance import PYTHON_MAX_N, CovarianceKind, make_covariance
+from sparedof.estimation.detectors import DetectionEvent, Detector, DetectorName, make_detector
 from sparedof.estimation.error_covariance import ErrorCovariance
 from sparedof.estimation.excitation import ExcitationMeter
 from sparedof.estimation.noise import NoiseEstimate
@@ -128,8 +128,8 @@ class JacobianEstimator:
         J0: Any,
         rho: float = 0.8,
         P0: Any = None,
-        covariance: str = "ud",
-        detector: str | Detector | None = None,
+        covariance: CovarianceKind = "ud",
+        detector: DetectorName | Detector | None = None,
         *,
         dead_zone: float = 1e-6,
         d_max: float | None = None,
