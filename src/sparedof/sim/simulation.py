@@ -205,7 +205,7 @@ class Simulation:
                 break
             metrics = self._metrics(tasks, plant.q, t) if rec.next_kept else None
             rec.record(t, plant.q, cmd, metrics)
-            _record_detections(rec, tasks, seen, k, t, self.n)
+            _record_detections(rec, tasks, seen, k, t)
             plant.move(cmd, dt)
             if live is not None and k % live_every == 0:
                 self._show(live, plant.q, t)
@@ -296,7 +296,7 @@ class Simulation:
 
 
 def _record_detections(
-    rec: LogRecorder, tasks: list[Task], seen: dict[str, int], k: int, t: float, n: int
+    rec: LogRecorder, tasks: list[Task], seen: dict[str, int], k: int, t: float
 ) -> None:
     """Log the detection events the tasks made this step, stamped with step k and time t."""
     for task in tasks:
