@@ -87,11 +87,17 @@ class Simulation:
             log is held in bounded memory (``sparedof.log.LogRecorder`` spools a large
             one to disk); a run whose log fits neither is refused at its first step.
 
+    Attributes:
+        robot, stack, dt, q0, n, meta, on_not_visible, log_every: as given (q0 a
+            checked copy).
+        events: the events, checked, earliest first.
+        truth: ``{task name: TaskTruth}``, in stack order.
+        live: the ``LiveView`` of the last run with ``viz=True`` (None before).
+
     Raises:
         ConfigurationError: dt <= 0, log_every not a positive integer, an event of an
-            unknown mode or time < 0, a
-            switch of a task that is not ``Switchable``, an unknown
-            ``on_not_visible``, or a truth entry that is not a TaskTruth.
+            unknown mode or time < 0, a switch of a task that is not ``Switchable``,
+            an unknown ``on_not_visible``, or a truth entry that is not a TaskTruth.
         ShapeError: q0 is not of length n.
         NonFiniteError: q0 holds NaN or inf.
         JointNotFound: a fault names an unknown joint.
@@ -199,7 +205,7 @@ class Simulation:
                 break
             metrics = self._metrics(tasks, plant.q, t) if rec.next_kept else None
             rec.record(t, plant.q, cmd, metrics)
-            _record_detections(rec, tasks, seen, k, t, self.n)
+            _record_detections(rec, tasks, seen, k, t)
             plant.move(cmd, dt)
             if live is not None and k % live_every == 0:
                 self._show(live, plant.q, t)
@@ -290,7 +296,7 @@ class Simulation:
 
 
 def _record_detections(
-    rec: LogRecorder, tasks: list[Task], seen: dict[str, int], k: int, t: float, n: int
+    rec: LogRecorder, tasks: list[Task], seen: dict[str, int], k: int, t: float
 ) -> None:
     """Log the detection events the tasks made this step, stamped with step k and time t."""
     for task in tasks:
