@@ -55,6 +55,7 @@ CLI_CASES: list[tuple[str, Callable[[Path], list[str]]]] = [
     ("run duration=inf", lambda t: ["run", PAPER, "--param", "case=2", "--param", "duration=inf"]),
     ("urdf_swap locked=yaw=abc", lambda t: ["run", SWAP, "--param", "locked=yaw=abc"]),
     ("run missing file", lambda t: ["run", str(t / "nope.py")]),
+    ("run --log-every 0", lambda t: ["run", PAPER, *QUICK, "--log-every", "0"]),
 ]  # fmt: skip
 
 

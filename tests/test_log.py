@@ -271,3 +271,16 @@ def test_stale_spool_of_a_killed_run_is_removed(tmp_path: Path) -> None:
     _record_steps(rec, 1)
     assert not stale.exists() and rec.spooled
     rec.finish()
+
+
+def test_simulation_keeps_one_step_in_log_every(tmp_path: Path) -> None:
+    from sparedof.cli import main
+    from sparedof.scenario import find_task_file
+
+    argv = ["run", str(find_task_file("paper_4dof.py")), "--param", "case=2"]
+    argv += ["--param", "duration=2", "--param", "dt=0.02", "--quiet", "--out", str(tmp_path)]
+    assert main([*argv, "--log-every", "10"]) == 0
+    log = Log.load(tmp_path / "case2.npz")
+    assert len(log) == 10 and log.dt == pytest.approx(0.2)
+    assert log.meta["log_every"] == 10 and log.meta["steps"] == 100
+    assert np.isfinite(log.task("servo")["error"]).all()  # metrics on every kept step

@@ -354,7 +354,8 @@ class LogRecorder:
         joint_names: the n joint names.
         meta: JSON-serialisable description of the run.
         every: keep every ``every``-th step, a positive integer (``log_every``).
-        memory_bytes: in-memory budget of the log, bytes (default 256 MB).
+        memory_bytes: in-memory budget of the log, bytes (default
+            :data:`DEFAULT_MEMORY_BYTES`, 256 MB, read at construction).
         spool_dir: where a log beyond the budget is spooled (default: the system's
             temporary folder); a ``sparedof-spool-<pid>-*`` folder, removed by
             :meth:`finish`, and by a later recorder if its process was killed.
@@ -373,7 +374,7 @@ class LogRecorder:
         meta: Mapping[str, Any] | None = None,
         *,
         every: int = 1,
-        memory_bytes: int = DEFAULT_MEMORY_BYTES,
+        memory_bytes: int | None = None,
         spool_dir: str | os.PathLike[str] | None = None,
     ) -> None:
         from sparedof.checks import positive
@@ -382,7 +383,7 @@ class LogRecorder:
         self._every = positive("log_every", every, integer=True)
         self._expected = max(1, -(-max(1, int(steps)) // self._every))
         self._chunk = min(CHUNK_ROWS, max(64, self._expected))
-        self._memory = int(memory_bytes)
+        self._memory = int(DEFAULT_MEMORY_BYTES if memory_bytes is None else memory_bytes)
         self._spool_dir = spool_dir
         self._spool: Path | None = None
         self._calls = 0
