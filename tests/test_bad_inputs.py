@@ -150,3 +150,35 @@ def test_api_bad_input_is_a_typed_error(
     with pytest.raises(kind) as err:
         build(tmp_path)
     assert "\n" not in str(err.value).strip()
+
+
+def test_a_write_that_fails_after_the_run_saves_the_results_elsewhere(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # a scenario whose figure lands where a folder appears during the run: the
+    # validated --out folder still fails at write time, for real (IsADirectoryError)
+    scenario = tmp_path / "blocked.py"
+    scenario.write_text(
+        Path(PAPER).read_text()
+        + "\n\ndef figures(logs, out):\n"
+        + "    from sparedof.atomic import write_bytes\n\n"
+        + "    (out / 'fig.png').mkdir()\n"
+        + "    return [write_bytes(out / 'fig.png', b'png')]\n"
+    )
+    out = tmp_path / "out"
+    status = main(["run", str(scenario), *QUICK, "--out", str(out)])
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert status == 2 and len(lines) == 1, captured.err
+    assert "fig.png" in lines[0] and "saved to" in lines[0]
+    assert "RMS image error" in captured.out  # the table was printed all the same
+    rescue = Path(lines[0].split("saved to ")[1].split(" instead")[0])
+    try:
+        assert sorted(p.name for p in rescue.iterdir()) == ["case2.npz", "summary.json"]
+        from sparedof.log import Log
+
+        assert len(Log.load(rescue / "case2.npz")) > 0
+    finally:
+        import shutil
+
+        shutil.rmtree(rescue, ignore_errors=True)

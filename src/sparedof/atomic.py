@@ -320,13 +320,16 @@ def check_output_dir(
     path = Path(path)
     if path.exists() and not path.is_dir():
         raise OutputError(f"{what} {str(path)!r} is an existing file, not a folder", path=path)
+    base = _nearest_existing(path)
+    if not base.is_dir():
+        raise OutputError(f"{what} {str(path)!r}: {str(base)!r} is a file, not a folder", path=path)
+    _check_free(base, need_bytes, path)  # before anything is created
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise _fail(path, exc, f"cannot create the {what}") from None
     _probe(path, path)
     _clean_once(path)
-    _check_free(path, need_bytes, path)
     return path
 
 
