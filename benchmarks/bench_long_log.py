@@ -7,7 +7,7 @@ whose log is spooled to disk.
 Rows printed (nothing is written to RESULTS.md):
 
 - ``LogRecorder`` alone, the paper arm's row (t, q, command and the servo's and the
-  posture's quantities: 1024 B a step), ``--steps`` records: peak resident memory
+  posture's quantities: 544 B a step), ``--steps`` records: peak resident memory
   (``ru_maxrss``) and anonymous memory at the end (``RssAnon``, what the process
   itself holds: spooled chunks are file pages the kernel may drop), the spool's size
   on disk, µs per record;
