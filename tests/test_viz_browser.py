@@ -94,7 +94,7 @@ def test_standalone_page_draws_the_robot(tmp_path: Path) -> None:
 
     log = paper_like_log(duration=2.0, detect_at=1.0)
     page = viz.write_html(log, tmp_path / "playback.html", autoplay=False)
-    img = screenshot(page.as_uri(), tmp_path / "shot.png", tmp_path / "profile")
+    img = screenshot(page.as_uri() + "#ui=0", tmp_path / "shot.png", tmp_path / "profile")
     assert img.shape == (HEIGHT, WIDTH, 3)
     if os.environ.get("SPAREDOF_SHOTS"):  # keep the screenshot to look at
         shutil.copy(tmp_path / "shot.png", Path(os.environ["SPAREDOF_SHOTS"]) / "playback.png")
@@ -134,8 +134,8 @@ def test_ghosts_appear_after_the_detection(tmp_path: Path) -> None:
 
     log = paper_like_log(duration=2.0, detect_at=1.0)
     page = viz.write_html(log, tmp_path / "playback.html", image_plane=False)
-    before = screenshot(page.as_uri() + "#t=0.5", tmp_path / "before.png", tmp_path / "p1")
-    after = screenshot(page.as_uri() + "#t=1.8", tmp_path / "after.png", tmp_path / "p2")
+    before = screenshot(page.as_uri() + "#t=0.5&ui=0", tmp_path / "before.png", tmp_path / "p1")
+    after = screenshot(page.as_uri() + "#t=1.8&ui=0", tmp_path / "after.png", tmp_path / "p2")
     if os.environ.get("SPAREDOF_SHOTS"):
         for name in ("before.png", "after.png"):
             shutil.copy(tmp_path / name, Path(os.environ["SPAREDOF_SHOTS"]) / f"ghost_{name}")

@@ -17,7 +17,7 @@ import numpy as np
 
 from sparedof.errors import LogFormatError, NameNotFound
 
-__all__ = ["image_plane_figure", "image_plane_png", "servo_task"]
+__all__ = ["camera_boxes", "image_plane_figure", "image_plane_png", "servo_task"]
 
 _COLORS = ("tab:blue", "tab:green", "tab:purple", "tab:cyan", "tab:olive", "tab:brown")
 
@@ -38,7 +38,12 @@ def servo_task(log: Any, task: str | None = None) -> str:
     return task
 
 
-def _camera_boxes(log: Any, cameras: Sequence[Mapping[str, Any]] | None) -> list[dict[str, Any]]:
+def camera_boxes(log: Any, cameras: Sequence[Mapping[str, Any]] | None) -> list[dict[str, Any]]:
+    """Name, width and height (px) of each camera (``cameras``, else ``log.meta["cameras"]``).
+
+    Raises:
+        LogFormatError: no camera descriptions.
+    """
     descs = list(cameras if cameras is not None else log.meta.get("cameras") or [])
     if not descs:
         raise LogFormatError(
@@ -80,7 +85,7 @@ def image_plane_figure(
     name = servo_task(log, task)
     x = np.asarray(log.tasks[name]["x"], dtype=float)
     xd = np.asarray(log.tasks[name]["x_d"], dtype=float)
-    boxes = _camera_boxes(log, cameras)
+    boxes = camera_boxes(log, cameras)
     c = len(boxes)
     m = x.shape[1]
     if x.shape != xd.shape or m % (2 * c):

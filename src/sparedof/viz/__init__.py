@@ -3,7 +3,8 @@
 - :class:`LiveView` (``viz.live``): the robot in a meshcat page served on 127.0.0.1,
   following ``update(q, points=, targets=, directions=)``.
 - :func:`write_html` (``viz.playback``): a Log as one standalone page that plays
-  offline; :func:`play`: the same served on 127.0.0.1 until Ctrl-C.
+  offline, with its own player (``viz.page``); :func:`play`: the same page served
+  on 127.0.0.1 until Ctrl-C.
 - ``viz.scene``: the pieces (robot geometry, ghosts along redundant directions,
   camera frustums with names, feature and target spheres, the path as a line).
 
@@ -18,7 +19,8 @@ from typing import Any
 _LAZY = {
     "LiveView": "sparedof.viz.live",
     "ViewerServer": "sparedof.viz.live",
-    "Animation": "sparedof.viz.playback",
+    "Animation": "sparedof.viz.animation",
+    "PageServer": "sparedof.viz.server",
     "Playback": "sparedof.viz.playback",
     "build": "sparedof.viz.playback",
     "play": "sparedof.viz.playback",

@@ -1,19 +1,23 @@
-"""Play a recorded run (a :class:`~sparedof.log.Log`) back in meshcat.
+"""Play a recorded run (a :class:`~sparedof.log.Log`) back: one page, offline or served.
 
-:func:`build` turns a Log into a scene and an animation, subsampled to ``fps``
-frames per second of run time. :func:`write_html` writes it as one standalone
-page that plays offline (meshcat's viewer inlined; nothing is fetched), and
-:func:`play` serves it on 127.0.0.1 with meshcat's player (play, pause, time
-slider) until Ctrl-C.
+:func:`build` turns a Log into a meshcat scene and an animation, subsampled to
+``fps`` frames per second of run time. :func:`write_html` writes it as one
+standalone page that plays offline (meshcat's viewer inlined; nothing is
+fetched), and :func:`play` serves the very same page on 127.0.0.1 until Ctrl-C.
+The page (:mod:`sparedof.viz.page`) has its own player: play/pause, a time
+slider, the current time, the detection and release events marked on the
+timeline and announced when reached, the cameras' image planes following the
+current time, and a legend of what is drawn.
 
 What playback reads from the Log (see docs/architecture.md):
 
 - ``log.t``, ``log.q``, ``log.detections``;
 - ``log.meta["robot"]`` (``Robot.describe()``), ``log.meta["cameras"]`` (a list of
   ``PinholeCamera.describe()``), ``log.meta["path"]`` ((N, 3) target-path points, m);
-- per task, ``log.tasks[name]["points_world"]`` and ``["targets_world"]`` (K, P, 3), m.
+- per task, ``log.tasks[name]["points_world"]`` and ``["targets_world"]`` (K, P, 3), m,
+  and, for the image planes, ``["x"]`` and ``["x_d"]`` (K, m), px.
 
-Missing optional parts (cameras, path, points) are simply not drawn.
+Missing optional parts (cameras, path, points, image features) are simply not drawn.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,128 +34,28 @@ import numpy as np
 
 from sparedof.errors import ConfigurationError, LogFormatError
 from sparedof.viz import scene
+from sparedof.viz.animation import Animation
+
+__all__ = [
+    "DEFAULT_FPS",
+    "PLAYBACK_JSON_ID",
+    "Animation",
+    "Playback",
+    "build",
+    "cameras_of",
+    "directions_at",
+    "page",
+    "play",
+    "read_page_data",
+    "robot_of",
+    "write_html",
+]
 
 DEFAULT_FPS = 25.0
 """Frames per second of run time kept by default in an animation."""
 
 PLAYBACK_JSON_ID = "sparedof-playback"
 """``id`` of the page's ``<script type="application/json">`` holding the frames' t and q."""
-
-
-SEEK_SCRIPT = """
-// page.html#t=12.5 opens the run paused at 12.5 s of run time (a link to a moment)
-(function () {
-  const m = /(?:^#|&)t=([0-9.]+)/.exec(window.location.hash);
-  if (!m) return;
-  const info = JSON.parse(document.getElementById("sparedof-playback").textContent);
-  const a = viewer.animator;
-  a.play();
-  a.seek(parseFloat(m[1]) / info.speed);
-  a.pause();
-})();
-"""
-
-
-# ------------------------------------------------------------------ animation
-@dataclass
-class Track:
-    """One animated property of one scene node.
-
-    Attributes:
-        jstype: three.js track type (``"vector3"``, ``"quaternion"``, ``"boolean"``).
-        times: key times, in animation frames (seconds × fps).
-        values: one value per key (a 3- or 4-vector, or a bool).
-    """
-
-    jstype: str
-    times: list[float] = field(default_factory=list)
-    values: list[Any] = field(default_factory=list)
-
-
-class Animation:
-    """A meshcat animation stored compactly.
-
-    It is used like ``meshcat.animation.Animation`` (``at_frame(vis, frame)``,
-    then ``frame[path].set_transform(T)``) and given to ``Visualizer.set_animation``.
-    Unlike meshcat's, which sends every key as a ``{"time", "value"}`` map of
-    float64s, it lowers each track to flat ``times``/``values`` float32 typed
-    arrays (a form three.js's ``KeyframeTrack.parse`` reads directly): about 5×
-    smaller, so a 50 s run fits a page of about a megabyte.
-
-    Attributes:
-        fps: frames per second of the clip (the time unit of the keys).
-        tracks: per scene path (absolute, e.g. ``/meshcat/robot/joint1``), per
-            property, a :class:`Track`.
-    """
-
-    def __init__(self, fps: float = DEFAULT_FPS) -> None:
-        self.fps = float(fps)
-        self.tracks: dict[str, dict[str, Track]] = {}
-
-    def at_frame(self, vis: Any, frame: float) -> _Frame:
-        """A writer of keys at ``frame`` for the nodes under ``vis``'s path."""
-        return _Frame(self, vis.path.lower(), float(frame))
-
-    def _key(self, path: str, prop: str, jstype: str, frame: float, value: Any) -> None:
-        track = self.tracks.setdefault(path, {}).setdefault(prop, Track(jstype))
-        track.times.append(frame)
-        track.values.append(value)
-
-    def values(self, path: str, prop: str) -> tuple[np.ndarray, np.ndarray]:
-        """(times in frames (F,), values (F, d)) of one track, for inspection and tests."""
-        track = self.tracks[path][prop]
-        return np.asarray(track.times), np.asarray(track.values)
-
-    def lower(self) -> list[dict[str, Any]]:
-        """The ``animations`` list of meshcat's ``set_animation`` command."""
-        import umsgpack
-        from meshcat.geometry import threejs_type
-
-        def f32(a: Any) -> Any:
-            arr = np.ascontiguousarray(np.asarray(a, dtype=np.float32).ravel())
-            return umsgpack.Ext(threejs_type(arr.dtype)[1], arr.tobytes())
-
-        out = []
-        for path, props in self.tracks.items():
-            tracks = []
-            for prop, tr in props.items():
-                values = [bool(v) for v in tr.values] if tr.jstype == "boolean" else f32(tr.values)
-                tracks.append(
-                    {
-                        "name": "." + prop,
-                        "type": tr.jstype,
-                        "times": f32(tr.times),
-                        "values": values,
-                    }
-                )
-            out.append(
-                {"path": path, "clip": {"fps": self.fps, "name": "default", "tracks": tracks}}
-            )
-        return out
-
-
-class _Frame:
-    """Keys at one frame for the node at ``path`` (and, by indexing, its children)."""
-
-    def __init__(self, animation: Animation, path: str, frame: float) -> None:
-        self._anim = animation
-        self._path = path.rstrip("/")
-        self._frame = frame
-
-    def __getitem__(self, sub: str) -> _Frame:
-        path = sub if sub.startswith("/") else f"{self._path}/{sub}"
-        return _Frame(self._anim, path, self._frame)
-
-    def set_transform(self, matrix: np.ndarray) -> None:
-        import meshcat.transformations as tf
-
-        m = np.asarray(matrix, dtype=float)
-        w, x, y, z = tf.quaternion_from_matrix(m)
-        self._anim._key(self._path, "position", "vector3", self._frame, m[:3, 3].tolist())
-        self._anim._key(self._path, "quaternion", "quaternion", self._frame, [x, y, z, w])
-
-    def set_property(self, prop: str, jstype: str, value: Any) -> None:
-        self._anim._key(self._path, prop, jstype, self._frame, value)
 
 
 # ------------------------------------------------------------------ the Log
@@ -227,6 +131,21 @@ def _task_points(log: Any) -> list[tuple[str, str, np.ndarray]]:
     return out
 
 
+def events_of(log: Any) -> list[dict[str, Any]]:
+    """The detection and release events of a run, for the page's timeline.
+
+    Returns:
+        per event: ``t`` (s), ``kind`` (``"detect"`` | ``"release"``), ``task`` and
+        ``count`` (redundant directions held after it).
+    """
+    out = []
+    for d in sorted(log.detections, key=lambda d: d.step):
+        N = np.asarray(d.directions, dtype=float)
+        count = int(N.shape[1]) if N.ndim == 2 else 0
+        out.append({"t": float(d.t), "kind": str(d.kind), "task": str(d.task), "count": count})
+    return out
+
+
 @dataclass
 class Playback:
     """A Log turned into a meshcat scene and animation.
@@ -240,6 +159,11 @@ class Playback:
         joint_names: the n joint names.
         fps: frames per second of run time kept; speed: playback speed factor.
         eye, target: where meshcat's camera looks from and at (world, m).
+        ghost_directions: how many redundant directions ever get ghosts (0 to
+            ``scene.MAX_GHOST_DIRECTIONS``).
+        events: the run's detection and release events (:func:`events_of`).
+        drawn: what the scene shows besides the robot: ``"features"``, ``"targets"``,
+            ``"path"``, ``"cameras"``.
     """
 
     vis: Any
@@ -252,24 +176,85 @@ class Playback:
     speed: float
     eye: np.ndarray
     target: np.ndarray
+    ghost_directions: int = 0
+    events: list[dict[str, Any]] = field(default_factory=list)
+    drawn: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """The frames' steps, times and joint values (what the page embeds as JSON)."""
         return {
             "format": "sparedof-playback",
-            "version": 1,
+            "version": 2,
             "fps": self.fps,
             "speed": self.speed,
             "joint_names": list(self.joint_names),
             "steps": self.steps.tolist(),
             "t": self.times.tolist(),
             "q": self.q.tolist(),
+            "events": list(self.events),
+            "ghost_directions": self.ghost_directions,
             "view": {
                 "eye": self.eye.tolist(),
                 "target": self.target.tolist(),
                 "fov": scene.VIEW_FOV,
             },
         }
+
+
+def _check(log: Any, fps: float, speed: float) -> None:
+    if not (np.isfinite(fps) and fps > 0):
+        raise ConfigurationError(f"fps must be > 0, got {fps!r}")
+    if not (np.isfinite(speed) and speed > 0):
+        raise ConfigurationError(f"speed must be > 0, got {speed!r}")
+    if len(log) == 0:
+        raise ConfigurationError("the log has no steps to play")
+
+
+def _view(geom: Any, q: np.ndarray, steps: np.ndarray, path_pts: Any, cams: list[Any]) -> Any:
+    """(eye, target) framing the robot's reach over the run, the path and the fixed cameras."""
+    extent = [
+        T[:3, 3] for s in steps[:: max(1, len(steps) // 20)] for _, T in geom.joint_placements(q[s])
+    ]
+    extent.append(np.zeros(3))
+    if path_pts is not None:
+        extent += list(path_pts)
+    extent += [scene.camera_pose(c)[:3, 3] for c in cams if scene.is_fixed(c)]
+    return scene.default_view(np.vstack(extent))
+
+
+def _key_frames(
+    anim: Animation,
+    vis: Any,
+    frames: Sequence[tuple[float, np.ndarray, np.ndarray | None, int]],
+    place: Callable[[Any, np.ndarray, int], None],
+    ghost_geom: Any,
+) -> int:
+    """Key every frame: the robot and what ``place`` moves, then the ghosts.
+
+    Args:
+        frames: per frame (clip frame number, q, redundant directions or None, step).
+        place: moves the robot, cameras and points at one frame (frame writer, q, step).
+
+    Returns:
+        how many ghost directions were shown at some frame.
+    """
+    shown_before: set[str] = set()
+    all_ghosts = [scene.ghost_path(d, s) for d in range(scene.MAX_GHOST_DIRECTIONS) for s in "+-"]
+    most = 0
+    for j, (number, q, dirs, step) in enumerate(frames):
+        frame = anim.at_frame(vis, number)
+        place(frame, q, step)
+        shown = set()
+        for d, sign, qg in scene.ghost_configurations(q, dirs):
+            gp = scene.ghost_path(d, sign)
+            scene.place_robot(frame, ghost_geom, qg, gp)
+            shown.add(gp)
+            most = max(most, d + 1)
+        for gp in all_ghosts:
+            if j == 0 or (gp in shown) != (gp in shown_before):
+                frame[gp].set_property("visible", "boolean", gp in shown)
+        shown_before = shown
+    return most
 
 
 def build(
@@ -299,12 +284,7 @@ def build(
     """
     import meshcat
 
-    if not (np.isfinite(fps) and fps > 0):
-        raise ConfigurationError(f"fps must be > 0, got {fps!r}")
-    if not (np.isfinite(speed) and speed > 0):
-        raise ConfigurationError(f"speed must be > 0, got {speed!r}")
-    if len(log) == 0:
-        raise ConfigurationError("the log has no steps to play")
+    _check(log, fps, speed)
     robot = robot_of(log) if robot is None else robot
     geom = scene.RobotGeometry.of(robot, geometry)
     if log.q.shape[1] != geom.nv:
@@ -317,24 +297,14 @@ def build(
     path_pts = log.meta.get("path")
     path_pts = None if path_pts is None or len(path_pts) == 0 else scene.as_points("path", path_pts)
     points = _task_points(log)
-
     steps = log.frame_indices(fps)
     t = np.asarray(log.t, dtype=float)
     q = np.asarray(log.q, dtype=float)
 
-    # the view frames the robot's reach over the run, the path and the cameras
-    extent = [
-        T[:3, 3] for s in steps[:: max(1, len(steps) // 20)] for _, T in geom.joint_placements(q[s])
-    ]
-    extent.append(np.zeros(3))
-    if path_pts is not None:
-        extent += list(path_pts)
-    extent += [scene.camera_pose(c)[:3, 3] for c in cams if scene.is_fixed(c)]
-    eye, target = scene.default_view(np.vstack(extent))
+    eye, target = _view(geom, q, steps, path_pts, cams)
     scene.style(vis, eye, target)
     scene.draw_robot(vis, geom)
-    # ghosts are up to six more robots: light meshes ("auto") whatever the robot's
-    ghost_geom = scene.RobotGeometry.of(robot, "auto")
+    ghost_geom = scene.RobotGeometry.of(robot, "auto")  # up to six copies: light meshes
     scene.draw_ghosts(vis, ghost_geom)
     scene.draw_cameras(vis, cams, view_from=eye)
     if path_pts is not None:
@@ -342,34 +312,22 @@ def build(
     for task, kind, arr in points:
         scene.draw_points(vis, arr.shape[1], kind, prefix=f"{kind}/{task}")
 
-    # the first frame as the static scene, for a page shown before (or without) playing
-    scene.place_robot(vis, geom, q[steps[0]])
-    scene.place_cameras(vis, cams, q[steps[0]], eye)
-    for task, kind, arr in points:
-        if np.all(np.isfinite(arr[steps[0]])):
-            scene.place_points(vis, arr[steps[0]], f"{kind}/{task}")
+    def place(target_: Any, qs: np.ndarray, step: int) -> None:
+        scene.place_robot(target_, geom, qs)
+        scene.place_cameras(target_, cams, qs, eye)
+        for task, kind, arr in points:
+            if np.all(np.isfinite(arr[step])):
+                scene.place_points(target_, arr[step], f"{kind}/{task}")
 
+    place(vis, q[steps[0]], int(steps[0]))  # the first frame as the static scene
     anim = Animation(fps=fps)
     dirs = directions_at(log, steps)
-    shown_before: set[str] = set()
-    all_ghosts = [scene.ghost_path(d, s) for d in range(scene.MAX_GHOST_DIRECTIONS) for s in "+-"]
-    for j, s in enumerate(steps):
-        frame = anim.at_frame(vis, (t[s] - t[steps[0]]) * fps / speed)
-        scene.place_robot(frame, geom, q[s])
-        scene.place_cameras(frame, cams, q[s], eye)
-        for task, kind, arr in points:
-            p = arr[s]
-            if np.all(np.isfinite(p)):
-                scene.place_points(frame, p, f"{kind}/{task}")
-        shown = set()
-        for d, sign, qg in scene.ghost_configurations(q[s], dirs[j]):
-            gp = scene.ghost_path(d, sign)
-            scene.place_robot(frame, ghost_geom, qg, gp)
-            shown.add(gp)
-        for gp in all_ghosts:
-            if j == 0 or (gp in shown) != (gp in shown_before):
-                frame[gp].set_property("visible", "boolean", gp in shown)
-        shown_before = shown
+    frames = [
+        ((t[s] - t[steps[0]]) * fps / speed, q[s], dirs[j], int(s)) for j, s in enumerate(steps)
+    ]
+    ghosts = _key_frames(anim, vis, frames, place, ghost_geom)
+    drawn = sorted({kind for _, kind, _ in points})
+    drawn += ["path"] * (path_pts is not None) + ["cameras"] * bool(cams)
     return Playback(
         vis=vis,
         animation=anim,
@@ -381,72 +339,18 @@ def build(
         speed=float(speed),
         eye=eye,
         target=target,
+        ghost_directions=ghosts,
+        events=events_of(log),
+        drawn=drawn,
     )
 
 
 # ---------------------------------------------------------------- outputs
-def _swatch(color: int, round_: bool = True) -> str:
-    radius = "50%" if round_ else "2px"
-    return (
-        f'<span style="display:inline-block;width:10px;height:10px;border-radius:{radius};'
-        f'background:#{color:06x};margin:0 4px 0 8px"></span>'
-    )
-
-
-def legend_html(image_png: bytes | None = None) -> str:
-    """The page's overlay: a legend of the scene and, if given, the image-plane picture."""
-    import base64
-
-    ghosts = "".join(
-        _swatch(c, False) + f"{i + 1}{'st' if i == 0 else 'nd' if i == 1 else 'rd'}"
-        for i, c in enumerate(scene.GHOST_COLORS)
-    )
-    box = (
-        "position:fixed;left:8px;bottom:8px;max-width:46vw;padding:6px 10px;"
-        "background:rgba(255,255,255,0.85);font:12px sans-serif;color:#222;"
-        "border-radius:4px;pointer-events:none"
-    )
-    html = (
-        f'<div id="sparedof-legend" style="{box}">'
-        f"{_swatch(scene.FEATURE_COLORS[0])}{_swatch(scene.FEATURE_COLORS[1])}features"
-        f"{_swatch(scene.TARGET_COLORS[0])}{_swatch(scene.TARGET_COLORS[1])}targets"
-        f"{_swatch(scene.PATH_COLOR, False)}target path<br>"
-        f"ghosts: the robot at q ± {scene.GHOST_ANGLE} rad along each detected redundant "
-        f"direction (the motion the task does not see):{ghosts}<br>"
-        "play, pause, time: Open Controls, Animations; page.html#t=12.5 opens at 12.5 s"
-        "</div>\n"
-    )
-    if image_png:
-        src = "data:image/png;base64," + base64.b64encode(image_png).decode("ascii")
-        html += (
-            '<img id="sparedof-image-plane" alt="what the robot sees" '
-            'style="position:fixed;right:8px;bottom:8px;width:min(42vw,520px);'
-            f'background:white;border-radius:4px;opacity:0.92" src="{src}">\n'
-        )
-    return html
-
-
-def image_plane_bytes(log: Any) -> bytes | None:
-    """The image-plane picture of a run as PNG bytes, or None if the log cannot give one."""
-    import io
-
-    from sparedof.errors import NameNotFound
-    from sparedof.plots.image_plane import image_plane_figure
-
-    try:
-        fig = image_plane_figure(log, size=(7.0, 2.9))
-    except (NameNotFound, LogFormatError):
-        return None
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80)
-    return buf.getvalue()
-
-
 def page(
     playback: Playback,
     title: str = "sparedof playback",
     autoplay: bool = True,
-    image_png: bytes | None = None,
+    log: Any = None,
 ) -> str:
     """The standalone HTML of a built playback.
 
@@ -454,19 +358,42 @@ def page(
         playback: built with ``vis=None`` (the scene recorded in memory).
         title: the page title.
         autoplay: start playing when the page opens (else it shows the first frame).
-        image_png: a picture to show in a corner (the image planes, :func:`image_plane_bytes`).
+        log: the run, for the image-plane inset (None: no inset).
     """
+    from sparedof.viz import page as page_
+
     window = playback.vis.window
     if not isinstance(window, scene.SceneRecorder):
         raise ConfigurationError("page() needs a playback built with vis=None (in memory)")
-    playback.vis.set_animation(playback.animation, play=autoplay, repetitions=1)
+    playback.vis.set_animation(playback.animation, play=False, repetitions=1)
+    info = playback.summary()
+    info["autoplay"] = bool(autoplay)
+    info["title"] = title
+    inset = page_.inset_data(log, playback.steps) if log is not None else None
     return scene.standalone_html(
         window.commands(),
         title=title,
-        data={PLAYBACK_JSON_ID: playback.summary()},
-        script=SEEK_SCRIPT,
-        overlay=legend_html(image_png),
+        data={PLAYBACK_JSON_ID: info, page_.INSET_JSON_ID: inset},
+        script=page_.script(),
+        overlay=page_.overlay(playback, inset is not None),
+        style=page_.style(),
     )
+
+
+def render(
+    log: Any,
+    fps: float = DEFAULT_FPS,
+    speed: float = 1.0,
+    geometry: str = "auto",
+    autoplay: bool = True,
+    image_plane: bool = True,
+    title: str | None = None,
+    **kwargs: Any,
+) -> str:
+    """A Log's playback page as HTML text (see :func:`write_html` for the arguments)."""
+    pb = build(log, None, fps=fps, speed=speed, geometry=geometry, **kwargs)
+    title = title or f"sparedof playback: {log.meta.get('scenario', 'run')}"
+    return page(pb, title=title, autoplay=autoplay, log=log if image_plane else None)
 
 
 def write_html(
@@ -492,18 +419,19 @@ def write_html(
         speed: playback speed factor.
         geometry: ``"visual"``, ``"collision"`` or ``"auto"`` (see :func:`build`).
         autoplay: start playing when the page opens.
-        image_plane: show what the cameras saw over the run (features, targets and their
-            trails, :mod:`sparedof.plots.image_plane`) in a corner, when the log has it.
+        image_plane: show what the cameras see (features, targets and their trails,
+            a cursor at the current time) in a corner, when the log has it.
         **kwargs: ``robot=``, ``cameras=`` (see :func:`build`).
 
     Returns:
         the path written.
     """
-    pb = build(log, None, fps=fps, speed=speed, geometry=geometry, **kwargs)
     title = f"sparedof playback: {log.meta.get('scenario', Path(path).stem)}"
-    picture = image_plane_bytes(log) if image_plane else None
-    text = page(pb, title=title, autoplay=autoplay, image_png=picture)
-    out = Path(path)
+    text = render(log, fps, speed, geometry, autoplay, image_plane, title=title, **kwargs)
+    return _write_text(Path(path), text)
+
+
+def _write_text(out: Path, text: str) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     try:
@@ -533,43 +461,39 @@ def play(
     log: Any,
     fps: float = DEFAULT_FPS,
     speed: float = 1.0,
-    geometry: str = "visual",
+    geometry: str = "auto",
     block: bool = True,
     **kwargs: Any,
 ) -> Any:
-    """Serve a Log's playback on 127.0.0.1 with meshcat's player.
+    """Serve a Log's playback page on 127.0.0.1 (the page :func:`write_html` writes).
 
     Prints the URL. With ``block`` (the default) it serves until Ctrl-C, then stops
-    the server; otherwise it returns the running :class:`~sparedof.viz.live.ViewerServer`
+    the server; otherwise it returns the running :class:`~sparedof.viz.server.PageServer`
     (call ``close()`` on it).
 
     Args:
         log: the recorded run.
         fps: frames per second of run time to keep.
         speed: playback speed factor.
-        geometry: ``"visual"`` (URDF meshes; served locally, size does not matter),
-            ``"collision"`` or ``"auto"``.
+        geometry: ``"visual"``, ``"collision"`` or ``"auto"`` (see :func:`build`).
         block: serve until Ctrl-C.
         **kwargs: ``robot=``, ``cameras=`` (see :func:`build`).
     """
     import time
 
-    from sparedof.viz.live import ViewerServer, connect
+    from sparedof.viz.server import PageServer
 
-    server = ViewerServer()
+    text = render(log, fps, speed, geometry, **kwargs)
+    server = PageServer(text)
+    until = "Ctrl-C to stop" if block else "until closed"
+    print(f"sparedof: playing back at {server.web_url} ({until})", flush=True)
+    if not block:
+        return server
     try:
-        vis = connect(server)
-        pb = build(log, vis, fps=fps, speed=speed, geometry=geometry, **kwargs)
-        vis.set_animation(pb.animation, play=True, repetitions=1)
-        print(f"sparedof: playing back at {server.web_url} (Ctrl-C to stop)", flush=True)
-        if not block:
-            return server
         while server.running:
             time.sleep(0.5)
     except KeyboardInterrupt:
         pass
-    except BaseException:
+    finally:
         server.close()
-        raise
-    server.close()
     return server

@@ -46,6 +46,10 @@ GHOST_ANGLE = 0.35
 
 MAX_GHOST_DIRECTIONS = len(GHOST_COLORS)
 
+GHOST_OPACITY = (0.2, 0.1)
+"""Opacity of the ghost displaced by +GHOST_ANGLE and of the one by -GHOST_ANGLE: faint,
+so the robot shows through them."""
+
 #: Pinocchio geometry files bigger than this (bytes, summed) are drawn from the
 #: collision model in standalone pages ("auto"), to keep the page a few MB.
 AUTO_MESH_BUDGET = 3_000_000
@@ -69,6 +73,7 @@ class RobotGeometry:
     to_pinocchio: Callable[[np.ndarray], np.ndarray]
     nv: int
     _data: Any = field(default=None, repr=False)
+    _moving: list[tuple[int, str]] | None = field(default=None, repr=False)
 
     @classmethod
     def of(cls, robot: Any, geometry: str = "visual") -> RobotGeometry:
@@ -123,9 +128,11 @@ class RobotGeometry:
 
         if self._data is None:
             self._data = self.model.createData()
+            self._moving = [(j, str(self.model.names[j])) for j in self.moving_joints()]
         q_pin = self.to_pinocchio(np.asarray(q, dtype=float))
         pin.forwardKinematics(self.model, self._data, q_pin)
-        return [(self.model.names[j], self._data.oMi[j].homogeneous) for j in self.moving_joints()]
+        oMi = self._data.oMi
+        return [(name, oMi[j].homogeneous) for j, name in self._moving or ()]
 
     def object_offsets(self) -> list[tuple[str, str, np.ndarray]]:
         """Each geometry object's fixed placement in its joint's frame, scale folded in.
@@ -262,7 +269,7 @@ def draw_ghosts(vis: Any, robot: RobotGeometry) -> list[str]:
         rgb = [((GHOST_COLORS[d] >> s) & 0xFF) / 255 for s in (16, 8, 0)]
         for sign in "+-":
             p = ghost_path(d, sign)
-            opacity = 0.3 if sign == "+" else 0.18
+            opacity = GHOST_OPACITY[0] if sign == "+" else GHOST_OPACITY[1]
             draw_robot(vis, robot, p, color=rgb, opacity=opacity, moving_only=True)
             vis[p].set_property("visible", False)
             paths.append(p)
@@ -629,6 +636,7 @@ def standalone_html(
     data: dict[str, Any] | None = None,
     script: str = "",
     overlay: str = "",
+    style: str = "",
 ) -> str:
     """A page that replays meshcat ``commands`` offline (meshcat's viewer JS inlined).
 
@@ -642,6 +650,7 @@ def standalone_html(
             ``<script type="application/json" id="...">``.
         script: more JavaScript to run once the scene is loaded (``viewer`` is defined).
         overlay: HTML drawn over the 3-D view (a legend, a picture), trusted.
+        style: more CSS for the page, trusted.
     """
     import base64
     import html
@@ -664,7 +673,8 @@ def standalone_html(
         '<!DOCTYPE html>\n<html>\n<head><meta charset="utf-8">\n'
         f'<meta http-equiv="Content-Security-Policy" content="{OFFLINE_CSP}">\n'
         f"<title>{html.escape(title)}</title>\n"
-        "<style>body{margin:0}#meshcat-pane{width:100vw;height:100vh;overflow:hidden}</style>"
+        "<style>body{margin:0}#meshcat-pane{width:100vw;height:100vh;overflow:hidden}"
+        f"{style}</style>"
         '\n</head>\n<body>\n<div id="meshcat-pane"></div>\n'
         f"{overlay}{blocks}"
         f"<script>\n{viewer_js}\n</script>\n"

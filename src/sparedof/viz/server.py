@@ -1,4 +1,6 @@
-"""meshcat's server (ZMQ in, websocket and page out), bound to 127.0.0.1 only.
+"""Local servers, bound to 127.0.0.1 only: meshcat's bridge and a one-page server.
+
+:class:`PageServer` serves one HTML page (the playback page) from a thread.
 
 meshcat 0.3.2's own server binds its ZMQ socket to 127.0.0.1 but its web
 server (tornado's ``Application.listen(port)``) to every address of the machine.
@@ -12,10 +14,57 @@ Run as ``python -m sparedof.viz.server``; it prints ``zmq_url=...`` and
 from __future__ import annotations
 
 import contextlib
+import http.server
 import sys
+import threading
 from typing import Any
 
 HOST = "127.0.0.1"
+
+
+class PageServer:
+    """One HTML page served on 127.0.0.1 from a background thread, until :meth:`close`.
+
+    Every GET answers the page (``web_url`` ends in ``/static/``, as meshcat's does).
+
+    Attributes:
+        web_url: the page's address, ``http://127.0.0.1:<port>/static/``.
+    """
+
+    def __init__(self, html: str) -> None:
+        body = html.encode("utf-8")
+
+        class _Handler(http.server.BaseHTTPRequestHandler):
+            def do_GET(self) -> None:
+                self.send_response(200)
+                self.send_header("Content-Type", "text/html; charset=utf-8")
+                self.send_header("Content-Length", str(len(body)))
+                self.end_headers()
+                self.wfile.write(body)
+
+            def log_message(self, format: str, *args: Any) -> None:
+                pass  # no request log on the terminal
+
+        self._httpd = http.server.ThreadingHTTPServer((HOST, 0), _Handler)
+        self._httpd.daemon_threads = True
+        port = self._httpd.server_address[1]
+        self.web_url = f"http://{HOST}:{port}/static/"
+        self._thread = threading.Thread(target=self._httpd.serve_forever, daemon=True)
+        self._thread.start()
+        self._closed = False
+
+    @property
+    def running(self) -> bool:
+        """True until :meth:`close`."""
+        return not self._closed and self._thread.is_alive()
+
+    def close(self) -> None:
+        """Stop serving and release the port (idempotent)."""
+        if not self._closed:
+            self._closed = True
+            self._httpd.shutdown()
+            self._httpd.server_close()
+            self._thread.join(timeout=5)
 
 
 def make_bridge() -> Any:
