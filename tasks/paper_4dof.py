@@ -39,6 +39,7 @@ the plant ignores its command, and the estimator has to notice by itself.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -168,8 +169,8 @@ def build(params: dict[str, Any]) -> Scenario:
     return Scenario(runs=runs, name="paper_4dof")
 
 
-def figures(logs: dict[str, Any], out: Path) -> list[Path]:
-    """fig2.png, fig3.png and detection.png (the paper's figures and the detector's view)."""
+def figures(logs: dict[str, Any], out: Path, formats: Sequence[str] = ("png",)) -> list[Path]:
+    """fig2, fig3 and detection, once per format (the paper's figures, the detector's view)."""
     from sparedof.plots.paper import paper_figures
 
-    return paper_figures(logs, out)
+    return paper_figures(logs, out, formats=formats)

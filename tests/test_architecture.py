@@ -23,7 +23,7 @@ FLOORS = {
     "tasks": 3,
     "resolve": 4,
     "sim": 5,
-    "scenario": 6, "report": 6, "commands": 6, "cli": 6,
+    "scenario": 6, "report": 6, "commands": 6, "cli": 6, "pipeline": 6,
 }  # fmt: skip
 
 

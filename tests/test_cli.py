@@ -93,6 +93,7 @@ def test_run_with_live_view(capsys: pytest.CaptureFixture[str]) -> None:
     import urllib.request
 
     argv = ["run", PAPER, "--param", "case=2", "--param", "duration=0.3", "--viz", "--quiet"]
+    argv += ["--viz-hold", "0"]  # else it stays open until Ctrl-C
     assert main(argv) == 0
     out = capsys.readouterr().out
     url = next(word for word in out.split() if word.startswith("http://127.0.0.1:"))

@@ -10,6 +10,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+FORMAT_HELP = "figure formats, comma-separated: png, pdf, svg (default: png)"
+
 
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
@@ -27,16 +29,36 @@ def _build_parser() -> argparse.ArgumentParser:
     paper = sub.add_parser("paper", help="reproduce Hosoda & Asada's experiment (both cases)")
     paper.add_argument("--out", default="out/paper", help="output folder (default: out/paper)")
     paper.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    paper.add_argument("--format", default="png", metavar="FMT[,FMT]", help=FORMAT_HELP)
 
-    run = sub.add_parser("run", help="run a scenario file from tasks/")
+    run = sub.add_parser(
+        "run",
+        help="run a scenario file from tasks/",
+        description="Run a scenario file. `sparedof run FILE --help` lists its parameters.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     run.add_argument("file", help="a scenario file, e.g. tasks/paper_4dof.py")
-    run.add_argument("--param", action="append", default=[], metavar="KEY=VALUE")
+    run.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set a scenario parameter (repeat for several; FILE --help lists them)",
+    )
     run.add_argument("--out", default=None, help="output folder")
     run.add_argument("--json", default=None, metavar="PATH", help="write the run summary here")
     run.add_argument("--quiet", action="store_true", help="no progress bar, no table")
     run.add_argument(
         "--viz", action="store_true", help="watch the run live in meshcat (127.0.0.1 only)"
     )
+    run.add_argument(
+        "--viz-hold",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="with --viz: keep the live view open this long after the run (default: until Ctrl-C)",
+    )
+    run.add_argument("--format", default="png", metavar="FMT[,FMT]", help=FORMAT_HELP)
 
     play = sub.add_parser("play", help="play a saved run back in meshcat")
     play.add_argument("run", help="a saved run (.npz)")
@@ -48,9 +70,30 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _describe_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> None:
+    """For ``run FILE --help``: put FILE's parameters (default, unit, meaning) in the help."""
+    if "run" not in argv or not ({"-h", "--help"} & set(argv)):
+        return
+    rest = argv[argv.index("run") + 1 :]
+    files = [a for a in rest if not a.startswith("-") and a.endswith(".py")]
+    if not files:
+        return
+    from sparedof.errors import SparedofError
+    from sparedof.scenario import load_scenario
+
+    try:
+        text = load_scenario(files[0]).help()
+    except SparedofError as exc:
+        text = f"({exc})"
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    sub.choices["run"].epilog = text
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sparedof`` console script. Returns the exit status."""
     parser = _build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    _describe_scenario(parser, argv)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

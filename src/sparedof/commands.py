@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import subprocess
 import sys
 import time
@@ -58,6 +59,80 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
+def _simulate(runs: Sequence[Any], viz: bool, quiet: bool, status: Any) -> dict[str, Any]:
+    """Run every run; several side by side (forked) when there is no live view. Returns logs."""
+    from sparedof.pipeline import run_jobs
+
+    if viz or len(runs) < 2:
+        logs = {}
+        for run in runs:
+            if viz:
+                run.simulation.viz = True
+            logs[run.name] = run.execute(progress=False if quiet else None)
+        return logs
+    names = ", ".join(run.name for run in runs)
+    with status.phase(f"simulating {names}"):
+        return run_jobs(
+            {run.name: (lambda run=run: run.execute(progress=False)) for run in runs}, status
+        )
+
+
+def _hold_live_views(runs: Sequence[Any], hold_s: float | None, quiet: bool) -> None:
+    """Keep the runs' live views open ``hold_s`` seconds (None: until Ctrl-C), then close them."""
+    views = [v for v in (getattr(r.simulation, "live", None) for r in runs) if v is not None]
+    try:
+        if views and (hold_s is None or hold_s > 0):
+            until = "Ctrl-C to close it" if hold_s is None else f"closing in {hold_s:g} s"
+            if not quiet:
+                print(
+                    f"sparedof: the live view stays open at {views[-1].url} ({until})", flush=True
+                )
+            deadline = math.inf if hold_s is None else time.monotonic() + hold_s
+            while time.monotonic() < deadline:
+                time.sleep(min(0.25, max(0.0, deadline - time.monotonic())))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for view in views:
+            view.close()
+
+
+def _figures(sf: Any, logs: Mapping[str, Any], out: Path, formats: Sequence[str]) -> list[Path]:
+    """The scenario file's figures, in ``formats`` when its ``figures`` takes them."""
+    import inspect
+
+    if sf.figures is None:
+        return []
+    if "formats" in inspect.signature(sf.figures).parameters:
+        return [Path(p) for p in sf.figures(logs, out, formats=tuple(formats))]
+    return [Path(p) for p in sf.figures(logs, out)]
+
+
+def _outputs(
+    sf: Any,
+    logs: Mapping[str, Any],
+    out: Path,
+    playback: Sequence[str],
+    formats: Sequence[str],
+    status: Any,
+) -> list[Path]:
+    """Figures and playback pages, side by side (figures in a forked child). Returns the files."""
+    from sparedof.pipeline import run_jobs
+
+    pages = [name for name in playback if name in logs]
+    jobs: dict[str, Any] = {}
+    if sf.figures is not None:
+        jobs["figures"] = lambda: _figures(sf, logs, out, formats)
+    if pages:
+        jobs["page"] = lambda: [_playback(logs[n], out / "playback.html") for n in pages]
+    if not jobs:
+        return []
+    label = " and ".join({"figures": "figures", "page": "playback page"}[k] for k in jobs)
+    with status.phase(label):
+        done = run_jobs(jobs, status)
+    return [p for key in jobs for p in done[key]]
+
+
 def _execute(
     scenario_path: Path,
     overrides: Mapping[str, Any],
@@ -66,23 +141,26 @@ def _execute(
     quiet: bool,
     playback: Sequence[str] = (),
     viz: bool = False,
+    formats: Sequence[str] = ("png",),
+    viz_hold: float | None = 0.0,
 ) -> tuple[dict[str, Any], list[Path]]:
-    """Build and run every run of a scenario file; save what was asked. Returns (summary, files)."""
+    """Build and run every run of a scenario file; save what was asked. Returns (summary, files).
+
+    Progress goes to stderr on a terminal (nothing with ``quiet``); the table and the
+    files written go to stdout (nothing with ``quiet``).
+    """
+    from sparedof.pipeline import Status
     from sparedof.report import format_table, summarize
     from sparedof.scenario import load_scenario
 
+    status = Status(enabled=False if quiet else None)
     sf = load_scenario(scenario_path)
     scenario = sf.build(overrides)
-    logs = {}
-    for run in scenario.runs:
+    try:
+        logs = _simulate(scenario.runs, viz, quiet, status)
+    finally:
         if viz:
-            run.simulation.viz = True
-        try:
-            logs[run.name] = run.execute(progress=False if quiet else None)
-        finally:
-            live = getattr(run.simulation, "live", None)
-            if live is not None:
-                live.close()
+            _hold_live_views(scenario.runs, viz_hold, quiet)
     summary = summarize(logs)
     for name in summary:
         summary[name]["parameters"] = scenario.parameters
@@ -95,12 +173,7 @@ def _execute(
         for name, log in logs.items():
             written.append(log.save(out / f"{name}.npz"))
         written.append(_write_json(out / "summary.json", summary))
-        if sf.figures is not None:
-            written.extend(Path(p) for p in sf.figures(logs, out))
-        for name in playback:
-            if name not in logs:
-                continue
-            written.append(_playback(logs[name], out / "playback.html"))
+        written.extend(_outputs(sf, logs, out, playback, formats, status))
     if json_path is not None:
         written.append(_write_json(json_path, summary))
     if not quiet:
@@ -122,16 +195,32 @@ def _playback(log: Any, path: Path) -> Path:
     return Path(write_html(log, path))
 
 
+def _formats(args: argparse.Namespace) -> tuple[str, ...]:
+    from sparedof.plots.style import parse_formats
+
+    return parse_formats(getattr(args, "format", None) or "png")
+
+
 def cmd_paper(args: argparse.Namespace) -> int:
-    """``sparedof paper [--out DIR]``: both cases of tasks/paper_4dof.py, table, figures, page."""
+    """``sparedof paper [--out DIR] [--format png,pdf,svg] [--quiet]``: both cases, table,
+    figures, page; the simulations side by side, then the figures beside the page."""
     from sparedof.scenario import find_task_file
 
     path = find_task_file("paper_4dof.py")
     quiet = bool(getattr(args, "quiet", False))
+    formats = _formats(args)
     t0 = time.perf_counter()
-    _execute(path, {"case": "both"}, Path(args.out), None, quiet, playback=("case2",))
+    summary, _ = _execute(
+        path, {"case": "both"}, Path(args.out), None, quiet, playback=("case2",), formats=formats
+    )
     if not quiet:
-        print(f"total wall time {time.perf_counter() - t0:.2f} s")
+        sims = sum(float(s.get("wall_time_s") or 0.0) for s in summary.values())
+        total = time.perf_counter() - t0
+        ratio = f", {total / sims:.1f}x" if sims > 0 else ""
+        print(
+            f"total wall time {total:.2f} s "
+            f"(the simulations' wall times add up to {sims:.2f} s{ratio})"
+        )
     return 0
 
 
@@ -145,7 +234,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides = parse_assignments(args.param or [])
     out = Path(args.out) if args.out else None
     json_path = Path(args.json) if args.json else None
-    _execute(path, overrides, out, json_path, bool(args.quiet), viz=bool(args.viz))
+    hold = getattr(args, "viz_hold", None)
+    _execute(
+        path,
+        overrides,
+        out,
+        json_path,
+        bool(args.quiet),
+        viz=bool(args.viz),
+        formats=_formats(args),
+        viz_hold=None if hold is None else float(hold),
+    )
     return 0
 
 

@@ -1,0 +1,160 @@
+"""How the commands run their phases: a status line on the terminal, jobs side by side.
+
+- :class:`Status`: one line on stderr, redrawn every 0.2 s while a phase runs
+  (``simulating case1, case2 ... 1.2 s``), then the phase's wall time on its own
+  line; nothing at all when stderr is not a terminal or the command is quiet.
+- :func:`run_jobs`: call several functions side by side, each but the last in a
+  forked child process (results come back pickled), the last in this process.
+  ``SPAREDOF_JOBS=1`` (or a platform without ``fork``) runs them one after the
+  other here. A job that raises in a child raises the same exception here.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import pickle
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any, TextIO
+
+from sparedof.errors import SparedofError
+
+__all__ = ["Status", "run_jobs"]
+
+REFRESH_S = 0.2
+"""How often the status line is redrawn, s."""
+
+
+class Status:
+    """A one-line display of the running phase on a terminal.
+
+    Args:
+        enabled: None: on when ``stream`` is a terminal; True/False to force.
+        stream: where to draw (default: stderr).
+    """
+
+    def __init__(self, enabled: bool | None = None, stream: TextIO | None = None) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        isatty = getattr(self.stream, "isatty", lambda: False)
+        self.enabled = bool(isatty()) if enabled is None else bool(enabled)
+        self.lock = threading.Lock()  # held while drawing; hold it to fork safely
+        self._label = ""
+        self._t0 = 0.0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.times: dict[str, float] = {}
+
+    def _draw(self, final: bool = False) -> None:
+        elapsed = time.perf_counter() - self._t0
+        with self.lock:
+            if final:
+                self.stream.write(f"\r\033[K{self._label}: {elapsed:.2f} s\n")
+            else:
+                dots = "." * (1 + int(elapsed / REFRESH_S) % 3)
+                self.stream.write(f"\r\033[K{self._label} {dots:3s} {elapsed:4.1f} s")
+            self.stream.flush()
+
+    def _tick(self) -> None:
+        while not self._stop.wait(REFRESH_S):
+            self._draw()
+
+    @contextlib.contextmanager
+    def phase(self, label: str) -> Iterator[None]:
+        """Show ``label`` and its running time until the block ends; record its wall time, s."""
+        self._label, self._t0 = label, time.perf_counter()
+        if self.enabled:
+            self._draw()
+            self._stop.clear()
+            self._thread = threading.Thread(target=self._tick, daemon=True)
+            self._thread.start()
+        try:
+            yield
+        finally:
+            self.times[label] = time.perf_counter() - self._t0
+            if self._thread is not None:
+                self._stop.set()
+                self._thread.join()
+                self._thread = None
+                self._draw(final=True)
+
+
+def _parallel() -> bool:
+    jobs = os.environ.get("SPAREDOF_JOBS", "").strip()
+    return hasattr(os, "fork") and jobs not in ("1", "0")
+
+
+def _child(fn: Callable[[], Any], write_fd: int) -> None:
+    """In a forked child: run ``fn``, send ("ok", result) or ("error", exception), exit."""
+    status = 0
+    try:
+        try:
+            message = ("ok", fn())
+        except BaseException as exc:  # sent back to the parent, raised there
+            message = ("error", exc)
+        try:
+            data = pickle.dumps(message)
+        except Exception as exc:
+            data = pickle.dumps(("error", SparedofError(f"a job's result cannot be sent: {exc}")))
+        with os.fdopen(write_fd, "wb") as pipe:
+            pipe.write(data)
+    except BaseException:
+        status = 1
+    finally:
+        os._exit(status)  # no atexit handlers, no flush of the parent's buffers
+
+
+def _collect(pid: int, read_fd: int) -> Any:
+    with os.fdopen(read_fd, "rb") as pipe:
+        data = pipe.read()
+    _, code = os.waitpid(pid, 0)
+    if not data:
+        raise SparedofError(f"a worker process died (wait status {code}) without a result")
+    kind, value = pickle.loads(data)
+    if kind == "error":
+        raise value
+    return value
+
+
+def run_jobs(jobs: Mapping[str, Callable[[], Any]], status: Status | None = None) -> dict[str, Any]:
+    """Call each job and return its result by name; side by side when possible.
+
+    The jobs but the last run in forked children (their results must pickle), the
+    last in this process; the children inherit this process's memory (imports,
+    built objects), so nothing is sent to them.
+
+    Raises:
+        whatever a job raised (the first one, in job order).
+    """
+    names = list(jobs)
+    if len(names) < 2 or not _parallel():
+        return {name: jobs[name]() for name in names}
+    children: dict[str, tuple[int, int]] = {}
+    lock = status.lock if status is not None else contextlib.nullcontext()
+    for name in names[:-1]:
+        read_fd, write_fd = os.pipe()
+        with lock:  # the status thread holds no stream lock at the fork
+            sys.stdout.flush()
+            sys.stderr.flush()
+            pid = os.fork()
+        if pid == 0:  # pragma: no cover (the child's coverage is not collected)
+            os.close(read_fd)
+            _child(jobs[name], write_fd)
+        os.close(write_fd)
+        children[name] = (pid, read_fd)
+    results: dict[str, Any] = {}
+    error: BaseException | None = None
+    try:
+        results[names[-1]] = jobs[names[-1]]()
+    except BaseException as exc:
+        error = exc
+    for name in names[:-1]:
+        try:
+            results[name] = _collect(*children[name])
+        except BaseException as exc:
+            error = error or exc
+    if error is not None:
+        raise error
+    return {name: results[name] for name in names}
