@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -72,9 +73,7 @@ def _simulate(runs: Sequence[Any], viz: bool, quiet: bool, status: Any) -> dict[
         return logs
     names = ", ".join(run.name for run in runs)
     with status.phase(f"simulating {names}"):
-        return run_jobs(
-            {run.name: (lambda run=run: run.execute(progress=False)) for run in runs}, status
-        )
+        return run_jobs({run.name: partial(run.execute, progress=False) for run in runs}, status)
 
 
 def _hold_live_views(runs: Sequence[Any], hold_s: float | None, quiet: bool) -> None:

@@ -45,7 +45,8 @@ def context() -> Any:
     """A ``with`` block in which artists take sparedof's style (:data:`RC`)."""
     import matplotlib
 
-    return matplotlib.rc_context(RC)
+    settings: Any = RC  # matplotlib's stubs want literal keys
+    return matplotlib.rc_context(settings)
 
 
 _SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
@@ -108,11 +109,10 @@ def figure(
         space: horizontal and vertical space between axes, fractions of an axis.
         **subplots: passed to ``Figure.subplots`` (``sharex``, ``sharey``).
     """
-    import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    with matplotlib.rc_context(RC):
+    with context():
         fig = Figure(figsize=size)
         FigureCanvasAgg(fig)
         axes = fig.subplots(rows, cols, squeeze=False, **subplots)
@@ -125,12 +125,10 @@ def figure(
 
 def save(fig: Any, path: Path | str, formats: Sequence[str] = ("png",)) -> list[Path]:
     """Write ``fig`` once per format, next to ``path`` (its suffix replaced). Returns the files."""
-    import matplotlib
-
     base = Path(path)
     base.parent.mkdir(parents=True, exist_ok=True)
     out = []
-    with matplotlib.rc_context(RC):
+    with context():
         for fmt in parse_formats(formats):
             target = base.with_suffix("." + fmt)
             if fmt == "png":  # light compression: a third of the time, files ~1.3x larger
