@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.scenario import Run, Scenario
+from sparedof.scenario import Param, Run, Scenario
 from sparedof.tasks.base import State, Task
 
 DESCRIPTION = (
@@ -54,37 +54,35 @@ DESCRIPTION = (
 )
 
 PARAMETERS: dict[str, Any] = {
-    "solver": "both",  # "pinv", "qp" or "both" (one run each)
-    "qp_solver": "osqp",
-    "dt": 0.02,  # s, control and camera period
-    "duration": 20.0,  # s (4 turns of the circle after the probe)
-    "probe": True,  # identification phase: excite every joint direction first
-    "probe_time": 1.0,  # s, length of that phase (the servos are off, but learn)
-    "probe_amplitude": 0.3,  # rad/s per joint
-    "probe_frequency": 3.0,  # Hz, lowest frequency of the multisine
-    "prior": 1000.0,  # px/rad, Ĵ(0) = prior · [I₄ 0]
-    "rho": 0.8,  # forgetting factor
-    "P0": 1e4,  # rad⁻², P(0) = P0 · I
-    "d_max": 1e7,  # rad⁻², clamp of the UD pivots
-    "gap": 0.05,  # gap detector threshold σ_{r+1}/σ_r
-    "release_ratio": 1.0,  # detector release threshold (see estimation.detectors)
-    "track_gap": 0.3,  # re-estimate the latched directions while σ_{r+1}/σ_r < this
-    "intersect_deg": 10.0,  # deg, tolerance of span(Z1) ∩ span(N2) (see _build_run)
-    "gain": 5.0,  # 1/s, level 1 (10 halves its lag but doubles the scatter of its null space)
-    "gain2": 10.0,  # 1/s, level 2
-    "damping": 20.0,  # px/rad
-    "posture_gain": 2.0,  # 1/s
-    "dither": 0.1,  # rad/s, persistent excitation beside the posture (0: none)
-    "bar": 0.1,  # m, the hand points sit at ±bar on a crossbar along the hand's y
-    "sweep_deg": 5.0,  # deg, the crossbar's swing about the vertical (level 2's work)
-    "sweep_period": 4.0,  # s
-    "diameter": 0.1,  # m, target circle
-    "period": 5.0,  # s per turn
-    "noise_px": 0.0,  # px, camera noise (std)
-    "seed": 0,
-}
-
-CHOICES = {"solver": ("pinv", "qp", "both")}
+    "solver": Param("both", "", "resolution (both: a run each)", choices=("pinv", "qp", "both")),
+    "qp_solver": Param("osqp", "", "the QP solver of qpsolvers used by qp"),
+    "dt": Param(0.02, "s", "control and camera period", low=1e-4, high=1.0),
+    "duration": Param(20.0, "s", "simulated time (4 turns of the circle after the probe)", low=0.0),
+    "probe": Param(True, "", "identification phase: excite every joint direction first"),
+    "probe_time": Param(1.0, "s", "length of that phase (the servos are off, but learn)", low=0.0),
+    "probe_amplitude": Param(0.3, "rad/s", "probe speed per joint", low=0.0),
+    "probe_frequency": Param(3.0, "Hz", "lowest frequency of the probe's multisine", low=0.0),
+    "prior": Param(1000.0, "px/rad", "initial estimate Ĵ(0) = prior · [I₄ 0]"),
+    "rho": Param(0.8, "", "forgetting factor", low=0.0, high=1.0),
+    "P0": Param(1e4, "rad⁻²", "initial covariance P(0) = P0 · I", low=0.0),
+    "d_max": Param(1e7, "rad⁻²", "clamp of the UD pivots", low=0.0),
+    "gap": Param(0.05, "", "gap detector threshold σ_{r+1}/σ_r", low=0.0, high=1.0),
+    "release_ratio": Param(1.0, "", "detector release threshold (estimation.detectors)", low=0.0),
+    "track_gap": Param(0.3, "", "re-estimate latched directions while σ_{r+1}/σ_r < this", low=0.0),
+    "intersect_deg": Param(10.0, "deg", "tolerance of span(Z1) ∩ span(N2)", low=0.0),
+    "gain": Param(5.0, "1/s", "level 1 gain (10: half the lag, twice the scatter)", low=0.0),
+    "gain2": Param(10.0, "1/s", "level 2 gain", low=0.0),
+    "damping": Param(20.0, "px/rad", "damped least squares of the servo levels", low=0.0),
+    "posture_gain": Param(2.0, "1/s", "gain of the posture task", low=0.0),
+    "dither": Param(0.1, "rad/s", "persistent excitation beside the posture (0: none)", low=0.0),
+    "bar": Param(0.1, "m", "hand points at ±bar on a crossbar along the hand's y", low=0.0),
+    "sweep_deg": Param(5.0, "deg", "the crossbar's swing about the vertical (level 2's work)"),
+    "sweep_period": Param(4.0, "s", "period of that swing", low=1e-3),
+    "diameter": Param(0.1, "m", "target circle", low=0.0),
+    "period": Param(5.0, "s", "time per turn of the circle", low=1e-3),
+    "noise_px": Param(0.0, "px", "camera noise, standard deviation", low=0.0),
+    "seed": Param(0, "", "seed of the camera noise"),
+}  # fmt: skip
 
 HAND, HAND2, POSTURE, MONITOR = "hand", "hand2", "posture", "cascade"
 FRAME = "panda_hand_tcp"

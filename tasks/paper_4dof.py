@@ -45,44 +45,37 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.scenario import JointGoal, Run, Scenario
+from sparedof.scenario import JointGoal, Param, Run, Scenario
 
 DESCRIPTION = (
     "Hosoda & Asada's 4-DoF arm tracking a circle with two cameras: case 1 without "
     "redundancy detection, case 2 with it and the posture task Q = (θ3 + π/3)²."
 )
 
-PARAMETERS: dict[str, Any] = {
-    "case": "both",  # "1", "2" or "both"
-    "dt": 0.033,  # s, control and camera period
-    "duration": 50.0,  # s, 10 turns of 5 s
-    "detector": "gap",  # redundancy detector of case 2
-    "covariance": "ud",  # "ud" (Bierman) or "plain" (eq. 5)
-    "rho": 0.8,  # forgetting factor
-    "gain": 10.0,  # 1/s, servo gain K
-    "damping": 20.0,  # px/rad, damped least squares of the servo level
-    "posture_gain": 1.0,  # 1/s
-    "gap": 0.02,  # gap detector: latch when sigma_{r+1} / sigma_r < gap
-    "probe": 0.05,  # rad/s, alternating excitation of the posture (0: none)
-    "theta3_goal": -math.pi / 3,  # rad
-    "solver": "pinv",  # stack resolution
-    "limits": False,  # add joint-limit avoidance (not in the paper)
-    "noise_px": 0.0,  # px, camera noise (std)
-    "quantize_px": 0.0,  # px, pixel grid (0: none)
-    "seed": 0,
-    "fault_joint": "",  # a joint to fail during the run ("": none), e.g. joint4
-    "fault_at": 25.0,  # s
-    "fault_mode": "lock",  # "lock" (braked) or "free" (unpowered, at rest)
-}
+JOINTS = ("joint1", "joint2", "joint3", "joint4")
 
-CHOICES = {
-    "case": ("1", "2", "both"),
-    "detector": ("gap", "pivot"),
-    "covariance": ("ud", "plain"),
-    "solver": ("pinv", "qp"),
-    "fault_joint": ("", "joint1", "joint2", "joint3", "joint4"),
-    "fault_mode": ("lock", "free"),
-}
+PARAMETERS: dict[str, Any] = {
+    "case": Param("both", "", "1: no detection, 2: with it + posture", choices=("1", "2", "both")),
+    "dt": Param(0.033, "s", "control and camera period", low=1e-4, high=1.0),
+    "duration": Param(50.0, "s", "simulated time (10 turns of 5 s)", low=0.0),
+    "detector": Param("gap", "", "redundancy detector of case 2", choices=("gap", "pivot")),
+    "covariance": Param("ud", "", "ud (Bierman) or plain (eq. 5)", choices=("ud", "plain")),
+    "rho": Param(0.8, "", "forgetting factor of the estimator", low=0.0, high=1.0),
+    "gain": Param(10.0, "1/s", "servo gain K", low=0.0),
+    "damping": Param(20.0, "px/rad", "damped least squares of the servo level", low=0.0),
+    "posture_gain": Param(1.0, "1/s", "gain of the posture task Q = (θ3 - goal)²", low=0.0),
+    "gap": Param(0.02, "", "gap detector: latch when σ_{r+1} / σ_r < gap", low=0.0, high=1.0),
+    "probe": Param(0.05, "rad/s", "alternating excitation of the posture (0: none)", low=0.0),
+    "theta3_goal": Param(-math.pi / 3, "rad", "the posture task's goal for θ3"),
+    "solver": Param("pinv", "", "stack resolution", choices=("pinv", "qp")),
+    "limits": Param(False, "", "add joint-limit avoidance (not in the paper)"),
+    "noise_px": Param(0.0, "px", "camera noise, standard deviation", low=0.0),
+    "quantize_px": Param(0.0, "px", "pixel grid of the camera (0: none)", low=0.0),
+    "seed": Param(0, "", "seed of the camera noise"),
+    "fault_joint": Param("", "", "a joint that fails (empty: none)", choices=("", *JOINTS)),
+    "fault_at": Param(25.0, "s", "when the joint fails", low=0.0),
+    "fault_mode": Param("lock", "", "lock: braked, free: unpowered", choices=("lock", "free")),
+}  # fmt: skip
 
 SERVO = "servo"
 POSTURE = "posture"

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.scenario import Run, Scenario
+from sparedof.scenario import Param, Run, Scenario
 
 DESCRIPTION = (
     "Any serial URDF: automatic stereo cameras, an adaptive servo on the tool point "
@@ -45,34 +45,32 @@ DESCRIPTION = (
 )
 
 PARAMETERS: dict[str, Any] = {
-    "urdf": "panda",  # a URDF path, or an example-robot-data name
-    "tool_frame": "",  # the tool frame (default: the model's last frame)
-    "q0": [0.0],  # start, rad | m ([] or [0.0] with n != 1: automatic)
-    "locked": [""],  # joints to lock: "name" (at neutral) or "name=value"
-    "package_dirs": [""],  # folders for package:// URIs
-    "offset": [0.0, 0.0, 0.0],  # m, tool point in the tool frame
-    "solver": "pinv",
-    "dt": 0.02,  # s
-    "duration": 12.0,  # s
-    "probe_time": 0.0,  # s, identification phase (0: max(1 s, 8 n dt max(1, n/14)))
-    "probe_amplitude": 0.3,  # rad/s | m/s per joint
-    "probe_frequency": 3.0,  # Hz
-    "prior": 1000.0,  # px/rad, Ĵ(0) = prior · [I₄ 0]
-    "rho": 0.8,
-    "gap": 0.1,  # gap detector threshold σ_{r+1}/σ_r
-    "refresh": 0,  # detector checks every this many steps (0: max(5, n // 4))
-    "track_gap": 0.3,  # re-estimate the latched directions while σ_{r+1}/σ_r < this
-    "gain": 10.0,  # 1/s
-    "damping": 20.0,  # px/rad
-    "posture_gain": 1.0,  # 1/s
-    "dither": 0.1,  # rad/s | m/s, persistent excitation beside the posture (0: none)
-    "diameter": 0.05,  # m, the target circle
-    "period": 5.0,  # s per turn
-    "noise_px": 0.0,
-    "seed": 0,
-}
-
-CHOICES = {"solver": ("pinv", "qp")}
+    "urdf": Param("panda", "", "a URDF path, or an example-robot-data name"),
+    "tool_frame": Param("", "", "the tool frame (empty: the model's last frame)"),
+    "q0": Param([0.0], "rad | m", "start ([] or [0.0] with n != 1: automatic)"),
+    "locked": Param([""], "", "joints to lock: name (at neutral) or name=value"),
+    "package_dirs": Param([""], "", "folders for package:// URIs"),
+    "offset": Param([0.0, 0.0, 0.0], "m", "tool point in the tool frame"),
+    "solver": Param("pinv", "", "stack resolution", choices=("pinv", "qp")),
+    "dt": Param(0.02, "s", "control and camera period", low=1e-4, high=1.0),
+    "duration": Param(12.0, "s", "simulated time", low=0.0),
+    "probe_time": Param(0.0, "s", "identification phase (0: automatic)", low=0.0),
+    "probe_amplitude": Param(0.3, "rad/s | m/s", "probe speed per joint", low=0.0),
+    "probe_frequency": Param(3.0, "Hz", "lowest frequency of the probe's multisine", low=0.0),
+    "prior": Param(1000.0, "px/rad", "initial estimate Ĵ(0) = prior · [I₄ 0]"),
+    "rho": Param(0.8, "", "forgetting factor of the estimator", low=0.0, high=1.0),
+    "gap": Param(0.1, "", "gap detector threshold σ_{r+1}/σ_r", low=0.0, high=1.0),
+    "refresh": Param(0, "steps", "detector period (0: max(5, n // 4))", low=0),
+    "track_gap": Param(0.3, "", "re-estimate latched directions while σ_{r+1}/σ_r < this", low=0.0),
+    "gain": Param(10.0, "1/s", "servo gain", low=0.0),
+    "damping": Param(20.0, "px/rad", "damped least squares of the servo level", low=0.0),
+    "posture_gain": Param(1.0, "1/s", "gain of the posture task", low=0.0),
+    "dither": Param(0.1, "rad/s | m/s", "excitation beside the posture (0: none)", low=0.0),
+    "diameter": Param(0.05, "m", "the target circle", low=0.0),
+    "period": Param(5.0, "s", "time per turn of the circle", low=1e-3),
+    "noise_px": Param(0.0, "px", "camera noise, standard deviation", low=0.0),
+    "seed": Param(0, "", "seed of the camera noise"),
+}  # fmt: skip
 
 SERVO, POSTURE = "servo", "posture"
 

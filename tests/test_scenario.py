@@ -127,7 +127,7 @@ def test_load_resolve_and_build(posture_file: Path) -> None:
     assert log.meta["scenario"] == "posture_only"
     assert log.meta["parameters"]["dt"] == 0.02
     assert log.meta["report"]["primary"] == "posture"
-    assert "solver" in sf.help() and "['pinv', 'qp']" in sf.help()
+    assert "solver" in sf.help() and "one of 'pinv', 'qp'" in sf.help()
 
 
 def test_unknown_parameter_lists_the_declared_ones(posture_file: Path) -> None:
@@ -195,3 +195,56 @@ def test_the_papers_file_is_found_and_declares_its_parameters() -> None:
     with pytest.raises(errors.ScenarioError, match=r"tasks/nothing_here\.py"):
         find_task_file("nothing_here.py")
     assert np.isclose(p["theta3_goal"], -math.pi / 3)
+
+
+PARAM_FILE = """
+from sparedof.scenario import Param, Scenario
+
+DESCRIPTION = "declared parameters"
+PARAMETERS = {
+    "dt": Param(0.033, "s", "control period", low=1e-4, high=1.0),
+    "mode": Param("a", "", "which mode", choices=("a", "b")),
+    "gains": Param([1.0, 2.0], "1/s", "gain per level", low=0.0),
+    "plain": 3,  # a plain default still works
+}
+
+
+def build(params):
+    return Scenario(runs=[])
+"""
+
+
+def test_declared_parameters_are_described_and_checked(tmp_path: Path) -> None:
+    path = tmp_path / "declared.py"
+    path.write_text(PARAM_FILE)
+    sf = load_scenario(path)
+    assert sf.parameters == {"dt": 0.033, "mode": "a", "gains": [1.0, 2.0], "plain": 3}
+    assert sf.choices == {"mode": ("a", "b")}
+    text = sf.help()
+    assert "0.033 s" in text and "control period [0.0001 to 1]" in text
+    assert "which mode [one of 'a', 'b']" in text and "plain" in text
+    assert sf.resolve({"dt": "0.01", "gains": "0.5,3", "plain": "4"}) == {
+        "dt": 0.01, "mode": "a", "gains": [0.5, 3.0], "plain": 4,
+    }  # fmt: skip
+    for overrides, match in [
+        ({"dt": "0"}, r"^parameter 'dt': 0.0 is below 0.0001 s \(control period\)$"),
+        ({"dt": "2"}, r"^parameter 'dt': 2.0 is above 1 s \(control period\)$"),
+        ({"mode": "c"}, r"^parameter 'mode': 'c' is not one of \['a', 'b'\] \(which mode\)$"),
+        ({"gains": "1,-1"}, r"^parameter 'gains': -1.0 is below 0 1/s"),
+        ({"plain": "x"}, r"^parameter 'plain': expected an int, got 'x'$"),
+    ]:
+        with pytest.raises(errors.ScenarioError, match=match):
+            sf.resolve(overrides)
+
+
+def test_run_file_help_lists_the_parameters(capsys: pytest.CaptureFixture[str]) -> None:
+    from sparedof.cli import main
+    from sparedof.scenario import find_task_file
+
+    with pytest.raises(SystemExit) as info:
+        main(["run", str(find_task_file("paper_4dof.py")), "--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert "parameters (--param NAME=VALUE):" in out
+    assert "0.033 s" in out and "control and camera period" in out
+    assert "one of 'gap', 'pivot'" in out

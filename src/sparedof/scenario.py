@@ -3,12 +3,16 @@
 A scenario file is a plain Python module that defines
 
 - ``DESCRIPTION``: one paragraph saying what the experiment shows (str);
-- ``PARAMETERS``: ``{name: default, ...}``. Each default also fixes the type that
+- ``PARAMETERS``: ``{name: Param(default, unit, help, choices=, low=, high=), ...}``
+  (a plain ``name: default`` works too: no unit, meaning or bounds). ``sparedof run
+  FILE --help`` lists them; ``--param`` values are checked against them (type,
+  ``choices``, ``low`` ≤ value ≤ ``high``). Each default also fixes the type that
   ``--param name=value`` is parsed to: ``bool`` (true/false, yes/no, on/off, 1/0),
   ``int``, ``float``, ``str``, a ``list``/``tuple`` (comma-separated or a JSON
   array; elements typed like the default's first element, float if it is empty)
   or ``None`` (any: null/none, a number, else the text);
-- optionally ``CHOICES``: ``{name: (allowed values, ...)}`` for a closed set;
+- optionally ``CHOICES``: ``{name: (allowed values, ...)}`` for a closed set (the
+  older spelling of ``Param(..., choices=...)``);
 - ``build(params: dict) -> Scenario``: the simulations to run, built from the
   resolved parameters (every declared name present, typed);
 - optionally ``figures(logs: dict[str, Log], out: Path) -> list[Path]``: extra
@@ -31,7 +35,8 @@ From Python::
         log = run.execute()
 
 Unknown names raise ``ParameterNotFound`` (listing the declared ones); values that do
-not parse, or fall outside ``CHOICES``, raise ``ScenarioError``.
+not parse, or fall outside their choices or bounds, raise ``ScenarioError`` with a
+one-line message naming the parameter, the value and what is allowed.
 """
 
 from __future__ import annotations
@@ -41,7 +46,7 @@ import json
 import math
 import sys
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -50,6 +55,7 @@ from sparedof.errors import ParameterNotFound, ScenarioError, SparedofError
 
 __all__ = [
     "JointGoal",
+    "Param",
     "Run",
     "Scenario",
     "ScenarioFile",
@@ -58,6 +64,62 @@ __all__ = [
     "load_scenario",
     "parse_assignments",
 ]
+
+
+@dataclass(frozen=True)
+class Param:
+    """A declared scenario parameter: its default, unit, meaning and allowed values.
+
+    Attributes:
+        default: the value used when none is given; also fixes the type ``--param``
+            parses to (see the module docstring).
+        unit: the unit of the value (``"s"``, ``"px"``, ``"rad"``, ``"1/s"``; ``""``: none).
+        help: one line saying what it does.
+        choices: the allowed values (None: any value of the type).
+        low, high: inclusive bounds of a number (each element of a list), in ``unit``.
+    """
+
+    default: Any
+    unit: str = ""
+    help: str = ""
+    choices: tuple[Any, ...] | None = None
+    low: float | None = None
+    high: float | None = None
+
+    def check(self, name: str, value: Any) -> None:
+        """Raise ``ScenarioError`` (one line) if ``value`` is outside the choices or bounds."""
+        if self.choices is not None and value not in self.choices:
+            raise ScenarioError(
+                f"parameter {name!r}: {value!r} is not one of {list(self.choices)}{self._meaning()}"
+            )
+        items = value if isinstance(value, (list, tuple)) else [value]
+        unit = f" {self.unit}" if self.unit else ""
+        for v in items:
+            if not isinstance(v, (int, float)) or isinstance(v, bool):
+                continue
+            if self.low is not None and v < self.low:
+                raise ScenarioError(
+                    f"parameter {name!r}: {v!r} is below {self.low:g}{unit}{self._meaning()}"
+                )
+            if self.high is not None and v > self.high:
+                raise ScenarioError(
+                    f"parameter {name!r}: {v!r} is above {self.high:g}{unit}{self._meaning()}"
+                )
+
+    def _meaning(self) -> str:
+        return f" ({self.help})" if self.help else ""
+
+    def allowed(self) -> str:
+        """The allowed values in words: ``one of [...]``, ``>= 0``, ``0 to 1`` or ``""``."""
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.low is not None and self.high is not None:
+            return f"{self.low:g} to {self.high:g}"
+        if self.low is not None:
+            return f">= {self.low:g}"
+        if self.high is not None:
+            return f"<= {self.high:g}"
+        return ""
 
 
 @dataclass(frozen=True)
@@ -273,8 +335,18 @@ class ScenarioFile:
             raise ScenarioError(
                 f"{str(path)!r}: CHOICES must map declared parameter names to allowed values"
             )
-        self.parameters: dict[str, Any] = dict(params)
-        self.choices: dict[str, tuple[Any, ...]] = {k: tuple(v) for k, v in choices.items()}
+        self.specs: dict[str, Param] = {}
+        for key, spec in params.items():
+            spec = spec if isinstance(spec, Param) else Param(spec)
+            if key in choices:
+                spec = replace(spec, choices=tuple(choices[key]))
+            elif spec.choices is not None:
+                spec = replace(spec, choices=tuple(spec.choices))
+            self.specs[key] = spec
+        self.parameters: dict[str, Any] = {k: p.default for k, p in self.specs.items()}
+        self.choices: dict[str, tuple[Any, ...]] = {
+            k: p.choices for k, p in self.specs.items() if p.choices is not None
+        }
         self.description: str = str(getattr(module, "DESCRIPTION", "") or "").strip()
         self._build: Callable[[dict[str, Any]], Scenario] = build
         fig = getattr(module, "figures", None)
@@ -298,11 +370,8 @@ class ScenarioFile:
             if key not in self.parameters:
                 raise ParameterNotFound(key, list(self.parameters), context=self.path.name)
             params[key] = coerce(key, value, self.parameters[key])
-        for key, allowed in self.choices.items():
-            if params[key] not in allowed:
-                raise ScenarioError(
-                    f"parameter {key!r}: {params[key]!r} is not one of {list(allowed)}"
-                )
+        for key, spec in self.specs.items():
+            spec.check(key, params[key])
         return params
 
     def build(self, params: Mapping[str, Any] | None = None) -> Scenario:
@@ -322,11 +391,19 @@ class ScenarioFile:
         return scenario
 
     def help(self) -> str:
-        """The description and the declared parameters, for a terminal."""
-        lines = [f"{self.name}: {self.description}", "", "parameters:"]
-        for key, default in self.parameters.items():
-            extra = f"  (one of {list(self.choices[key])})" if key in self.choices else ""
-            lines.append(f"  {key} = {default!r}{extra}")
+        """The description and the declared parameters (default, unit, allowed, meaning)."""
+        import textwrap
+
+        lines = textwrap.wrap(f"{self.name}: {self.description}", 88)
+        lines += ["", "parameters (--param NAME=VALUE):"]
+        width = max((len(k) for k in self.specs), default=4)
+        for key, spec in self.specs.items():
+            value = spec.default
+            shown = f"{value:.6g}" if isinstance(value, float) else repr(value)
+            default = shown + (f" {spec.unit}" if spec.unit else "")
+            allowed = spec.allowed()
+            meaning = spec.help + (f" [{allowed}]" if allowed else "")
+            lines.append(f"  {key:<{width}}  {default:<14}  {meaning}".rstrip())
         return "\n".join(lines)
 
 
