@@ -77,16 +77,20 @@ class Animation:
     Unlike meshcat's, which sends every key as a ``{"time", "value"}`` map of
     float64s, it lowers each track to flat ``times``/``values`` float32 typed
     arrays (a form three.js's ``KeyframeTrack.parse`` reads directly): about 5×
-    smaller, so a 50 s run fits a page of about a megabyte.
+    smaller, so a 50 s run fits a page of about a megabyte. A node's poses are
+    kept as 4x4 matrices, one list per node, and become its ``position`` and
+    ``quaternion`` tracks when lowered.
 
     Attributes:
         fps: frames per second of the clip (the time unit of the keys).
-        tracks: per scene path (absolute, e.g. ``/meshcat/robot/joint1``), per
-            property, a :class:`Track`.
+        poses: per scene path (absolute, e.g. ``/meshcat/robot/joint1``), the key
+            times (frames) and 4x4 poses.
+        tracks: per scene path, per other property (``visible``), a :class:`Track`.
     """
 
     def __init__(self, fps: float = 25.0) -> None:
         self.fps = float(fps)
+        self.poses: dict[str, tuple[list[float], list[np.ndarray]]] = {}
         self.tracks: dict[str, dict[str, Track]] = {}
 
     def at_frame(self, vis: Any, frame: float) -> Frame:
@@ -94,14 +98,33 @@ class Animation:
         return Frame(self, vis.path.lower(), float(frame))
 
     def key(self, path: str, prop: str, jstype: str, frame: float, value: Any) -> None:
-        """Add one key (a rotation key takes a 3x3 matrix)."""
+        """Add one key of a property other than the pose."""
         track = self.tracks.setdefault(path, {}).setdefault(prop, Track(jstype))
         track.times.append(frame)
         track.values.append(value)
 
+    def key_pose(self, path: str, frame: float, matrix: np.ndarray) -> None:
+        """Add one pose key: ``matrix`` 4x4 homogeneous, m (kept as given: pass a copy)."""
+        times, mats = self.poses.setdefault(path, ([], []))
+        times.append(frame)
+        mats.append(matrix)
+
+    def _pose_tracks(self, path: str) -> dict[str, Track]:
+        times, mats = self.poses[path]
+        M = np.asarray(mats, dtype=float).reshape(-1, 4, 4)
+        return {
+            "position": Track("vector3", list(times), list(M[:, :3, 3])),
+            "quaternion": Track("quaternion", list(times), list(M[:, :3, :3])),
+        }
+
+    def _all(self, path: str) -> dict[str, Track]:
+        out = self._pose_tracks(path) if path in self.poses else {}
+        out.update(self.tracks.get(path, {}))
+        return out
+
     def values(self, path: str, prop: str) -> tuple[np.ndarray, np.ndarray]:
         """(times in frames (F,), values (F, d)) of one track, for inspection and tests."""
-        track = self.tracks[path][prop]
+        track = self._all(path)[prop]
         return np.asarray(track.times), track.array()
 
     def lower(self) -> list[dict[str, Any]]:
@@ -114,9 +137,9 @@ class Animation:
             return umsgpack.Ext(threejs_type(arr.dtype)[1], arr.tobytes())
 
         out = []
-        for path, props in self.tracks.items():
+        for path in dict.fromkeys([*self.poses, *self.tracks]):
             tracks = []
-            for prop, tr in props.items():
+            for prop, tr in self._all(path).items():
                 values = [bool(v) for v in tr.values] if tr.jstype == "boolean" else f32(tr.array())
                 tracks.append(
                     {
@@ -135,6 +158,8 @@ class Animation:
 class Frame:
     """Keys at one frame for the node at ``path`` (and, by indexing, its children)."""
 
+    __slots__ = ("_anim", "_frame", "_path")
+
     def __init__(self, animation: Animation, path: str, frame: float) -> None:
         self._anim = animation
         self._path = path.rstrip("/")
@@ -146,9 +171,7 @@ class Frame:
 
     def set_transform(self, matrix: np.ndarray) -> None:
         """Key the node's pose: ``matrix`` is 4x4 homogeneous, m."""
-        m = np.asarray(matrix, dtype=float)
-        self._anim.key(self._path, "position", "vector3", self._frame, m[:3, 3].copy())
-        self._anim.key(self._path, "quaternion", "quaternion", self._frame, m[:3, :3].copy())
+        self._anim.key_pose(self._path, self._frame, np.array(matrix, dtype=float))
 
     def set_property(self, prop: str, jstype: str, value: Any) -> None:
         """Key any other property (``visible``: ``"boolean"``)."""
