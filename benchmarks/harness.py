@@ -1,5 +1,11 @@
 """A small benchmark harness: medians over repeats, ratios to a baseline run in the
-same process, and a Markdown table written into ``benchmarks/RESULTS.md``.
+same process, and a Markdown table per benchmark.
+
+Where the table goes: ``out/bench/RESULTS.md`` (or ``$SPAREDOF_BENCH_OUT/RESULTS.md``)
+by default; the tracked ``benchmarks/RESULTS.md`` only when recording
+(``SPAREDOF_BENCH_RECORD=1``, what ``sparedof bench --record`` sets). A quick smoke
+run (``--quick`` on the command line, or ``SPAREDOF_BENCH_QUICK=1``) takes a few
+repeats only: its numbers show that the benchmark runs, not how fast.
 
 Usage::
 
@@ -20,12 +26,34 @@ import gc
 import os
 import platform
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
+"""The tracked results, written only when recording."""
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def recording() -> bool:
+    """True when the results go to the tracked ``benchmarks/RESULTS.md``."""
+    return os.environ.get("SPAREDOF_BENCH_RECORD", "") == "1"
+
+
+def quick() -> bool:
+    """True for a smoke run: ``--quick`` on the command line or ``SPAREDOF_BENCH_QUICK=1``."""
+    return "--quick" in sys.argv[1:] or os.environ.get("SPAREDOF_BENCH_QUICK", "") == "1"
+
+
+def results_path() -> Path:
+    """Where :meth:`Bench.write` writes by default (see the module docstring)."""
+    if recording():
+        return RESULTS
+    out = os.environ.get("SPAREDOF_BENCH_OUT") or str(ROOT / "out" / "bench")
+    return Path(out) / "RESULTS.md"
 
 
 @dataclass
@@ -46,7 +74,13 @@ class Row:
 def measure(
     fn: Callable[[], object], repeat: int = 25, number: int | None = None, budget_s: float = 0.4
 ) -> tuple[float, float, float]:
-    """Median, first and third quartile of the time of one call of ``fn``, s."""
+    """Median, first and third quartile of the time of one call of ``fn``, s.
+
+    A quick run (:func:`quick`) takes at most 3 repeats of a 20 ms budget.
+    """
+    if quick():
+        repeat, budget_s = min(repeat, 3), min(budget_s, 0.02)
+        number = None if number is None else min(number, 10)
     fn()  # warm up (imports, caches, first allocation)
     if number is None:
         t0 = time.perf_counter()
@@ -80,7 +114,10 @@ def interleaved(
     A burst of load on a shared machine then hits every case alike, so per-round
     ratios between cases stay meaningful where absolute medians do not. Each case is
     warmed up ``warmup`` calls, then called in batches of about ``batch_s`` seconds.
+    A quick run (:func:`quick`) takes 3 rounds of small batches.
     """
+    if quick():
+        rounds, warmup, batch_s = min(rounds, 3), min(warmup, 3), min(batch_s, 0.002)
     numbers = {}
     for label, fn in fns.items():
         for _ in range(warmup):
@@ -177,6 +214,8 @@ class Bench:
 
     def markdown(self) -> str:
         lines = [f"## {self.title}", "", _machine(), ""]
+        if quick():
+            lines += ["**Quick smoke run (--quick): few repeats, not a measurement.**", ""]
         if self.notes:
             lines += [self.notes.strip(), ""]
         lines += [
@@ -195,8 +234,15 @@ class Bench:
             )
         return "\n".join(lines) + "\n"
 
-    def write(self, path: Path = RESULTS) -> None:
-        """Replace (or append) this bench's section of RESULTS.md."""
+    def write(self, path: Path | None = None) -> Path:
+        """Replace (or append) this bench's section of a results file; returns the file.
+
+        Args:
+            path: the file (default: :func:`results_path`: ``out/bench/RESULTS.md``
+                unless recording).
+        """
+        path = results_path() if path is None else Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
         begin, end = f"<!-- bench:{self.name} -->", f"<!-- /bench:{self.name} -->"
         text = (
             path.read_text()
@@ -215,7 +261,11 @@ class Bench:
             text = head + block + tail
         else:
             text = text.rstrip("\n") + "\n\n" + block + "\n"
-        path.write_text(text)
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+        print(f"[{self.name}] wrote {path}", flush=True)
+        return path
 
 
 def _machine() -> str:

@@ -65,8 +65,18 @@ def _build_parser() -> argparse.ArgumentParser:
     play.add_argument("--html", default=None, help="write a standalone page instead of serving")
     play.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
 
-    bench = sub.add_parser("bench", help="run the benchmark harness")
+    bench = sub.add_parser(
+        "bench",
+        help="run the benchmark harness (results to out/bench/)",
+        description="Run benchmarks/bench_NAME.py, each in its own process.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     bench.add_argument("names", nargs="*", help="benchmarks to run (default: all)")
+    bench.add_argument("--quick", action="store_true", help="a smoke run: few repeats")
+    bench.add_argument(
+        "--record", action="store_true", help="write the tracked benchmarks/RESULTS.md"
+    )
+    bench.add_argument("--out", default="out/bench", help="results folder (default: out/bench)")
     return parser
 
 
@@ -89,11 +99,26 @@ def _describe_scenario(parser: argparse.ArgumentParser, argv: list[str]) -> None
     sub.choices["run"].epilog = text
 
 
+def _describe_benchmarks(parser: argparse.ArgumentParser, argv: list[str]) -> None:
+    """For ``bench --help``: list each benchmark, what it measures and about how long."""
+    if "bench" not in argv or not ({"-h", "--help"} & set(argv)):
+        return
+    from pathlib import Path
+
+    from sparedof.commands import bench_help
+
+    rest = argv[argv.index("bench") + 1 :]
+    out = rest[rest.index("--out") + 1] if "--out" in rest[:-1] else "out/bench"
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    sub.choices["bench"].epilog = bench_help(Path(out) / "durations.json")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sparedof`` console script. Returns the exit status."""
     parser = _build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     _describe_scenario(parser, argv)
+    _describe_benchmarks(parser, argv)
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

@@ -263,17 +263,135 @@ def _repo_root() -> Path:
     )
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    """``sparedof bench [NAMES]``: run benchmarks/bench_<name>.py, each in its own process."""
+BENCH_ABOUT_S = {
+    "estimator": (220, 60),
+    "noise": (70, 70),
+    "paper": (40, 12),
+    "scaling": (60, 25),
+    "stack": (120, 40),
+}
+"""About how long each benchmark takes on a quiet 2-core machine, s: (full, --quick).
+The durations measured by ``sparedof bench`` (``out/bench/durations.json``) take over."""
+
+
+def _bench_files() -> dict[str, Path]:
     root = _repo_root()
-    available = sorted(p.stem[len("bench_") :] for p in (root / "benchmarks").glob("bench_*.py"))
+    return {p.stem[len("bench_") :]: p for p in sorted((root / "benchmarks").glob("bench_*.py"))}
+
+
+def _about(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+
+def bench_catalogue(durations_file: Path | None = None) -> list[tuple[str, str, str]]:
+    """(name, what it measures, about how long) of each benchmark in benchmarks/."""
+    import ast
+
+    measured: dict[str, Any] = {}
+    if durations_file is not None and durations_file.is_file():
+        try:
+            measured = json.loads(durations_file.read_text())
+        except ValueError:
+            measured = {}
+    out = []
+    for name, path in _bench_files().items():
+        doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+        what = " ".join(doc.split("\n\n")[0].split()) or "(no description)"
+        full, fast = (measured.get(name, {}).get(k) for k in ("full", "quick"))
+        guess = BENCH_ABOUT_S.get(name)
+        full = full if full is not None else (guess[0] if guess else None)
+        fast = fast if fast is not None else (guess[1] if guess else None)
+        about = "duration not measured yet"
+        if full is not None:
+            about = f"about {_about(full)}" + (f", --quick {_about(fast)}" if fast else "")
+        out.append((name, what, about))
+    return out
+
+
+def bench_help(durations_file: Path | None = None) -> str:
+    """The benchmarks' list for ``sparedof bench --help``."""
+    import textwrap
+
+    try:
+        rows = bench_catalogue(durations_file)
+    except SparedofError as exc:
+        return str(exc)
+    lines = ["benchmarks (what each measures; about how long):"]
+    for name, what, about in rows:
+        lines.append(f"  {name} ({about})")
+        lines += textwrap.wrap(what, 84, initial_indent="      ", subsequent_indent="      ")
+    lines += [
+        "",
+        "Results go to OUT/RESULTS.md (default out/bench/); --record writes",
+        "benchmarks/RESULTS.md instead (the tracked tables).",
+    ]
+    return "\n".join(lines)
+
+
+def _relay(cmd: list[str], cwd: Path, env: dict[str, str], status: Any) -> int:
+    """Run ``cmd``, printing its output as it comes; the status line shows it is alive."""
+    import queue
+    import threading
+
+    proc = subprocess.Popen(
+        cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    lines: queue.Queue[str | None] = queue.Queue()
+
+    def read() -> None:
+        stream = proc.stdout
+        if stream is not None:
+            for line in stream:
+                lines.put(line.rstrip("\n"))
+        lines.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+    try:
+        while (line := lines.get()) is not None:
+            status.print(line)
+        return proc.wait()
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``sparedof bench [NAMES] [--quick] [--record] [--out DIR]``: run benchmarks/bench_<name>.py,
+    each in its own process; results to DIR/RESULTS.md (or benchmarks/RESULTS.md with --record)."""
+    import os
+
+    from sparedof.pipeline import Status
+
+    root = _repo_root()
+    available = list(_bench_files())
     names = list(args.names) or available
     for name in names:
         if name not in available:
             raise NameNotFound(name, available, context="benchmarks/")
-    status = 0
+    out = Path(getattr(args, "out", None) or "out/bench").resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    quick, record = bool(getattr(args, "quick", False)), bool(getattr(args, "record", False))
+    env = dict(os.environ, SPAREDOF_BENCH_OUT=str(out), PYTHONUNBUFFERED="1")
+    env.update(SPAREDOF_BENCH_QUICK="1" if quick else "0", SPAREDOF_BENCH_RECORD="1" * record)
+    status, durations = Status(), _load_durations(out / "durations.json")
+    code = 0
     for name in names:
-        print(f"== bench {name}", flush=True)
-        result = subprocess.run([sys.executable, "-m", f"benchmarks.bench_{name}"], cwd=root)
-        status = status or result.returncode
-    return status
+        cmd = [sys.executable, "-m", f"benchmarks.bench_{name}", *(["--quick"] * quick)]
+        t0 = time.perf_counter()
+        with status.phase(f"bench {name}" + " (quick)" * quick):
+            result = _relay(cmd, root, env, status)
+        durations.setdefault(name, {})["quick" if quick else "full"] = time.perf_counter() - t0
+        code = code or result
+    _write_json(out / "durations.json", durations)
+    where = root / "benchmarks" / "RESULTS.md" if record else out / "RESULTS.md"
+    print(f"results: {where}")
+    return code
+
+
+def _load_durations(path: Path) -> dict[str, dict[str, float]]:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}

@@ -57,6 +57,16 @@ class Status:
                 self.stream.write(f"\r\033[K{self._label} {dots:3s} {elapsed:4.1f} s")
             self.stream.flush()
 
+    def print(self, line: str) -> None:
+        """Print ``line`` on stdout, the status line (if shown) moved below it."""
+        with self.lock:
+            if self._thread is not None:
+                self.stream.write("\r\033[K")
+                self.stream.flush()
+            print(line, flush=True)
+        if self._thread is not None:
+            self._draw()
+
     def _tick(self) -> None:
         while not self._stop.wait(REFRESH_S):
             self._draw()
