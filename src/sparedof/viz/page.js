@@ -34,6 +34,8 @@
 
   function announce(e) {
     banner.textContent = describe(e);
+    banner.dataset.announced = (banner.dataset.announced ? banner.dataset.announced + "|" : "") +
+      describe(e);
     banner.className = "sparedof-shown sparedof-" + e.kind;
     clearTimeout(bannerTimer);
     bannerTimer = setTimeout(() => { banner.className = ""; }, 4000);
@@ -110,11 +112,13 @@
 
   // toggles of scene groups (the ghosts, the cameras)
   for (const box of document.querySelectorAll("input[data-sparedof-group]")) {
-    box.addEventListener("change", () => {
+    const apply = () => {
       const node = viewer.scene_tree.find(["meshcat", box.dataset.sparedofGroup]);
       node.object.visible = box.checked;
       viewer.set_dirty();
-    });
+    };
+    box.addEventListener("change", apply);
+    apply();
   }
 
   // ------------------------------------------------------------ image planes
@@ -227,12 +231,12 @@
   window.addEventListener("resize", () => drawInset(now + t0));
 
   // page.html#t=12.5 opens paused at 12.5 s of run time (a link to a moment): the
-  // slider is moved there, as a user would
+  // slider is moved there, as a user would; #t=12.5&play=1 plays on from there
   const m = /(?:^#|&)t=([0-9.]+)/.exec(window.location.hash);
   if (m) {
     slider.value = Math.max(0, parseFloat(m[1]) - t0).toFixed(3);
     slider.dispatchEvent(new Event("input"));
-    setPlaying(false);
+    setPlaying(/(?:^#|&)play=1/.test(window.location.hash));
   } else {
     show(0, false);
     setPlaying(Boolean(info.autoplay));

@@ -99,9 +99,11 @@ def _legend(playback: Any) -> str:
             _swatch(scene.GHOST_COLORS[d], False, 0.6) + (f"{d + 1} " if k > 1 else "")
             for d in range(k)
         )
-        what = "direction" if k == 1 else f"{k} directions"
+        what = "direction" if k == 1 else f"directions 1 to {k}"
+        # one pair of faint ghosts leaves the robot visible; more would bury it: off at first
+        checked = " checked" if k == 1 else ""
         rows.append(
-            f'<div class="row"><label><input type="checkbox" checked data-sparedof-group='
+            f'<div class="row"><label><input type="checkbox"{checked} data-sparedof-group='
             f'"{scene.GHOST_PATH}"> {ghosts}ghosts</label>: the robot at q ± '
             f"{scene.GHOST_ANGLE} rad along the detected redundant {what}</div>"
         )

@@ -218,8 +218,9 @@ def _view(geom: Any, q: np.ndarray, steps: np.ndarray, path_pts: Any, cams: list
     extent.append(np.zeros(3))
     if path_pts is not None:
         extent += list(path_pts)
-    extent += [scene.camera_pose(c)[:3, 3] for c in cams if scene.is_fixed(c)]
-    return scene.default_view(np.vstack(extent))
+    fixed = [scene.camera_pose(c)[:3, 3] for c in cams if scene.is_fixed(c)]
+    extent += fixed
+    return scene.default_view(np.vstack(extent), avoid=np.array(fixed) if fixed else None)
 
 
 def _key_frames(

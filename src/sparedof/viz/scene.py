@@ -38,7 +38,7 @@ LINE_PATH = "path"
 FEATURE_COLORS = (0x1F77B4, 0x2CA02C, 0x17BECF, 0x9467BD, 0x3F51B5, 0x00897B)
 TARGET_COLORS = (0xD62728, 0xE377C2, 0xFF7F0E, 0x8C564B, 0xC2185B, 0xBCBD22)
 GHOST_COLORS = (0x00B8D4, 0xAA00FF, 0x64DD17)
-FRUSTUM_COLOR = 0x202020
+FRUSTUM_COLOR = 0x606060
 PATH_COLOR = 0x404040
 
 GHOST_ANGLE = 0.35
@@ -546,15 +546,41 @@ def style(vis: Any, eye: np.ndarray, target: np.ndarray) -> None:
     set_view(vis, eye, target)
 
 
-def default_view(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """An (eye, target) pair that frames ``points`` (M, 3) from the front-left, above."""
+def default_view(
+    points: np.ndarray, avoid: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """An (eye, target) pair that frames ``points`` (M, 3) from above, front-left if clear.
+
+    Args:
+        points: what the view must hold (joint origins, path points), m.
+        avoid: (A, 3) points that must not stand between the eye and the centre (the
+            cameras' frustums would hide the robot), m. The view turns about the
+            vertical, by 45° steps, to the azimuth that keeps them farthest from the
+            line of sight; the front-left view is kept when they are 35° or more off it.
+    """
     # joint origins and path points: pad for the links' and meshes' thickness
     lo, hi = points.min(axis=0) - 0.12, points.max(axis=0) + 0.12
     centre = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.3)
-    direction = np.array([0.9, -1.0, 0.5])
-    direction /= np.linalg.norm(direction)
-    return centre + 3.0 * radius * direction, centre
+    base = np.arctan2(-1.0, 0.9)  # the front-left azimuth
+
+    def direction(azimuth: float) -> np.ndarray:
+        d = np.array([np.cos(azimuth), np.sin(azimuth), 0.5 / np.hypot(0.9, 1.0)])
+        return d / np.linalg.norm(d)
+
+    best = direction(base)
+    if avoid is not None and len(avoid):
+        rel = np.asarray(avoid, dtype=float).reshape(-1, 3) - centre
+        rel = rel[np.linalg.norm(rel, axis=1) > 1e-9]
+        rel /= np.linalg.norm(rel, axis=1, keepdims=True)
+
+        def clearance(d: np.ndarray) -> float:  # smallest angle to an avoided point, deg
+            return float(np.degrees(np.arccos(np.clip(rel @ d, -1.0, 1.0))).min())
+
+        if len(rel) and clearance(best) < 35.0:
+            options = [direction(base + k * np.pi / 4) for k in range(8)]
+            best = max(options, key=clearance)
+    return centre + 3.0 * radius * best, centre
 
 
 # ------------------------------------------------------- recording, offline
