@@ -46,6 +46,8 @@ for d in log.detections:
     print(f"{d.task}: {d.kind} {d.directions.shape[1]} direction(s) at t = {d.t:.2f} s")
     if d.kind == "detect":
         print("   direction:", np.round(d.directions[:, 0], 3))
-err = np.linalg.norm(log.tasks["servo"]["error"], axis=1)
-print(f"image error: {err[0]:.1f} px at start, {err[-1]:.1f} px at the end")
+# the servo lags the moving target (it starts on the features: no error at t = 0)
+err = log.tasks["servo"]["error"]  # (steps, 8): 2 cameras x 2 points x (u, v), px
+lag = np.sqrt(np.mean(err[log.t >= 1.0] ** 2))
+print(f"tracking lag: RMS {lag:.1f} px per image coordinate after 1 s (8 coordinates)")
 print(f"theta3: {log.q[0, 2]:+.3f} rad -> {log.q[-1, 2]:+.3f} rad (goal {-np.pi / 3:+.3f})")

@@ -4,8 +4,10 @@
 
 Without a run file it simulates the paper's case 2 (see example 01), saves it with
 ``Log.save`` and plays that file. It writes ``playback.html`` (one offline page you
-can send to a colleague) and serves meshcat's player on 127.0.0.1 for a while
-(``SPAREDOF_EXAMPLE_SERVE_S`` seconds, default 30); the server stops when it is done.
+can send to a colleague: play/pause, a time slider, the detection marked on it) and
+serves the same page on 127.0.0.1 for ``SPAREDOF_EXAMPLE_SERVE_S`` seconds (default
+30), then stops the server and exits by itself (``sparedof play RUN.npz`` serves
+until Ctrl-C).
 """
 
 import os
@@ -36,7 +38,8 @@ for d in log.detections:
 page = sd.viz.write_html(log, out / "playback.html")  # plays offline, fetches nothing
 print(f"wrote {page} ({page.stat().st_size / 1e6:.1f} MB): open it in a browser")
 
-server = sd.viz.play(log, block=False)  # meshcat's player (play, pause, time slider)
+server = sd.viz.play(log, block=False)  # the same page, served on 127.0.0.1
+print(f"serving it for {serve_s:g} s, then closing")
 try:
     time.sleep(serve_s)
 finally:

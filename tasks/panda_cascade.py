@@ -369,7 +369,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         description=f"Panda cascade, {solver}" + (", probe first" if hold else ", no probe"),
         primary=HAND,
         after_s=hold + 1.0,
-        label=f"cascade-{solver}",
+        label=solver,  # the column of the table is named as the file: pinv.npz
     )
 
 
@@ -437,6 +437,10 @@ def report(log: Any) -> dict[str, Any]:
     return cascade_report(log)
 
 
+#: unit of each level's error: the hand servos' image features, the posture's joints
+ERROR_UNITS = {HAND: "px", HAND2: "px", POSTURE: "rad"}
+
+
 def format_report(name: str, rep: dict[str, Any]) -> str:
     """The cascade report as a few lines of text (printed after the run table)."""
     dims = " → ".join(str(d) for d in rep["dims"])
@@ -445,11 +449,12 @@ def format_report(name: str, rep: dict[str, Any]) -> str:
         t = lv["first_detection_s"]
         a = lv["angle_deg"]
         rms = lv["rms_error"]
+        unit = ERROR_UNITS.get(lv["name"], "")
         lines.append(
             f"  {lv['name']:8s} given {lv['given']}, spares {lv['count']} (truth "
             f"{lv['true_count']}), found at {'-' if t is None else f'{t:.2f} s'}, "
             f"releases {lv['releases']}, angle {'-' if a is None else f'{a:.2f}°'}, "
-            f"RMS error {'-' if rms is None else f'{rms:.3g}'}"
+            f"RMS error {'-' if rms is None else f'{rms:.3g} {unit}'.rstrip()}"
         )
     if rep["rms_primary_probe_px"] is not None:
         lines.append(

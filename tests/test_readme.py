@@ -36,3 +36,18 @@ def test_ci_runs_the_readme_commands() -> None:
     assert test.replace(".venv/bin/python -m pytest", "python -m pytest") in ci
     main_job = next(b for b in bash if "sparedof paper" in b).strip()
     assert main_job == "bash scripts/setup.sh && .venv/bin/sparedof paper"
+
+
+def test_readme_table_is_a_run_of_sparedof_paper() -> None:
+    """scripts/readme_numbers.py regenerates it; --check compares all but the wall times."""
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "readme_numbers.py"), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "simulation wall time (s)" in README and "total wall time" in README

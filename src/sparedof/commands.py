@@ -215,10 +215,10 @@ def cmd_paper(args: argparse.Namespace) -> int:
     if not quiet:
         sims = sum(float(s.get("wall_time_s") or 0.0) for s in summary.values())
         total = time.perf_counter() - t0
-        ratio = f", {total / sims:.1f}x" if sims > 0 else ""
+        ratio = f"{total / sims:.1f}x " if sims > 0 else ""
         print(
-            f"total wall time {total:.2f} s "
-            f"(the simulations' wall times add up to {sims:.2f} s{ratio})"
+            f"total wall time {total:.2f} s, {ratio}the simulations' {sims:.2f} s "
+            "(run side by side; then the figures beside the page)"
         )
     return 0
 

@@ -54,6 +54,16 @@ class Detection:
     kind: str
     directions: np.ndarray
 
+    def __repr__(self) -> str:
+        """One readable line: task, kind, time (s), step and the directions held after it."""
+        N = np.asarray(self.directions, dtype=float)
+        k = int(N.shape[1]) if N.ndim == 2 else 0
+        held = f"{k} direction{'s' if k != 1 else ''}"
+        if k:
+            first = np.array2string(N[:, 0], precision=3, suppress_small=True, separator=", ")
+            held += f", the first {first}"
+        return f"Detection({self.task} {self.kind} at t = {self.t:.3f} s, step {self.step}: {held})"
+
 
 @dataclass
 class Log:

@@ -210,7 +210,7 @@ def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
         rows.append((f"final {base} (rad)", []))
         rows.append((f"{base} settles at (s)", []))
     rows.append(("RMS image error after 1 s (px)", []))
-    rows.append(("wall time (s)", []))
+    rows.append(("simulation wall time (s)", []))
     for r in runs:
         s = summary[r]
         red = s.get("redundancy") or {}
