@@ -153,8 +153,9 @@ def _execute(
     from sparedof.scenario import load_scenario
 
     status = Status(enabled=False if quiet else None)
-    sf = load_scenario(scenario_path)
-    scenario = sf.build(overrides)
+    with status.phase(f"loading {scenario_path.name}"):
+        sf = load_scenario(scenario_path)
+        scenario = sf.build(overrides)
     try:
         logs = _simulate(scenario.runs, viz, quiet, status)
     finally:
@@ -248,9 +249,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
+    """``sparedof play RUN [--html PAGE] [--speed X]``: the run's page, served or written."""
+    from sparedof.pipeline import Status
     from sparedof.viz.cli import play_command
 
-    return play_command(args)
+    return play_command(args, Status())
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:

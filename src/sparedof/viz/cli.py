@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 from pathlib import Path
+from typing import Any
 
 from sparedof.errors import ConfigurationError
 
 
-def play_command(args: argparse.Namespace) -> int:
+def play_command(args: argparse.Namespace, status: Any = None) -> int:
     """Serve a saved run on 127.0.0.1 until Ctrl-C, or write it as a standalone page.
 
     Args:
         args: ``run`` (a saved ``.npz`` Log), ``html`` (None: serve; else the page to
             write), ``speed`` (playback speed factor), and optionally ``fps``.
+        status: shows the phase while the page is built (anything with a
+            ``phase(label)`` context manager, e.g. ``sparedof.pipeline.Status``).
 
     Returns:
         the exit status (0).
@@ -26,10 +30,13 @@ def play_command(args: argparse.Namespace) -> int:
     if not speed > 0:
         raise ConfigurationError(f"--speed must be > 0, got {speed}")
     log = Log.load(args.run)
+    phase = status.phase if status is not None else (lambda label: contextlib.nullcontext())
+    with phase(f"building the playback page of {Path(args.run).name}"):
+        html = playback.render(log, fps=fps, speed=speed)
     if args.html:
-        out = playback.write_html(log, args.html, fps=fps, speed=speed)
+        out = playback.save_page(html, args.html)
         size = Path(out).stat().st_size
         print(f"sparedof: wrote {out} ({size / 1e6:.1f} MB, {len(log.frame_indices(fps))} frames)")
         return 0
-    playback.play(log, fps=fps, speed=speed, block=True)
+    playback.serve(html, block=True)
     return 0

@@ -47,7 +47,10 @@ __all__ = [
     "page",
     "play",
     "read_page_data",
+    "render",
     "robot_of",
+    "save_page",
+    "serve",
     "write_html",
 ]
 
@@ -432,6 +435,11 @@ def write_html(
     return _write_text(Path(path), text)
 
 
+def save_page(text: str, path: str | os.PathLike[str]) -> Path:
+    """Write a rendered page (:func:`render`) to ``path``, atomically. Returns the path."""
+    return _write_text(Path(path), text)
+
+
 def _write_text(out: Path, text: str) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
@@ -480,12 +488,20 @@ def play(
         block: serve until Ctrl-C.
         **kwargs: ``robot=``, ``cameras=`` (see :func:`build`).
     """
+    return serve(render(log, fps, speed, geometry, **kwargs), block)
+
+
+def serve(html: str, block: bool = True) -> Any:
+    """Serve a page (:func:`render`) on 127.0.0.1; prints its URL.
+
+    With ``block``, until Ctrl-C (then the server stops); otherwise returns the running
+    :class:`~sparedof.viz.server.PageServer` (call ``close()`` on it).
+    """
     import time
 
     from sparedof.viz.server import PageServer
 
-    text = render(log, fps, speed, geometry, **kwargs)
-    server = PageServer(text)
+    server = PageServer(html)
     until = "Ctrl-C to stop" if block else "until closed"
     print(f"sparedof: playing back at {server.web_url} ({until})", flush=True)
     if not block:
