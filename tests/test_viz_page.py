@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import re
 import shutil
-import subprocess
 import urllib.request
 from pathlib import Path
 
@@ -19,32 +18,46 @@ import numpy as np
 import pytest
 
 from sparedof.log import Detection, Log
-from test_viz_browser import CHROMIUM_FLAGS, chromium, cyan
+from test_viz_browser import CHROMIUM_FLAGS, _chromium_once, _timeout, chromium, cyan
 from test_viz_playback import paper_like_log
 
 WIDTH, HEIGHT = 1280, 800
 
 
 def open_page(url: str, tmp_path: Path, name: str) -> tuple[np.ndarray, str]:
-    """Load ``url`` in headless Chromium (4 s of virtual time): (RGB pixels, the DOM)."""
+    """Load ``url`` in headless Chromium (4 s of virtual time): (RGB pixels, the DOM).
+
+    Driven as tests/test_viz_browser.py drives it (output to a file, its process group
+    killed afterwards, a timeout that grows with the load, one retry).
+    """
     from PIL import Image
 
-    shot, profile = tmp_path / f"{name}.png", tmp_path / f"profile-{name}"
-    cmd = [
-        chromium(),
-        *CHROMIUM_FLAGS,
-        f"--user-data-dir={profile}",
-        f"--screenshot={shot}",
-        "--dump-dom",
-        f"--window-size={WIDTH},{HEIGHT}",
-        "--virtual-time-budget=4000",
-        url,
-    ]
-    result = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0 and shot.exists(), result.stderr[-2000:]
+    shot, log = tmp_path / f"{name}.png", tmp_path / f"{name}.chromium.log"
+    why = None
+    for attempt in range(2):
+        cmd = [
+            chromium(),
+            *CHROMIUM_FLAGS,
+            f"--user-data-dir={tmp_path / f'profile-{name}-{attempt}'}",
+            f"--screenshot={shot}",
+            "--dump-dom",
+            f"--window-size={WIDTH},{HEIGHT}",
+            "--virtual-time-budget=4000",
+            url,
+        ]
+        shot.unlink(missing_ok=True)
+        why = _chromium_once(cmd, shot, log, _timeout() * (attempt + 1))
+        if why is None:
+            break
+        print(f"browser test: {why}; retrying once")
+    assert why is None, (
+        f"{why} twice; its log ends with:\n{log.read_text(errors='replace')[-2000:]}"
+    )
     if os.environ.get("SPAREDOF_SHOTS"):
         shutil.copy(shot, Path(os.environ["SPAREDOF_SHOTS"]) / f"page_{name}.png")
-    return np.asarray(Image.open(shot).convert("RGB")).astype(int), result.stdout
+    dom = log.read_text(errors="replace")
+    assert "Uncaught" not in dom, dom[-2000:]
+    return np.asarray(Image.open(shot).convert("RGB")).astype(int), dom
 
 
 def text_of(dom: str, element_id: str) -> str:

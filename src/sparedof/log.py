@@ -13,16 +13,16 @@ holding
   ``version`` (1), ``joint_names``, ``detections`` (task, step, t, kind, k per event)
   and ``meta`` (free-form: scenario, parameters, robot, cameras ...).
 
-Saving is atomic: the archive is written to a temporary file in the target's
-folder, flushed to disk, then renamed over the final name, so a crash mid-save
-never leaves a half-written file under that name.
+Saving goes through :mod:`sparedof.atomic` (temporary file, fsync, rename), so a
+crash mid-save never leaves a half-written file under the final name.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import tempfile
+import zipfile
+import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.errors import LogFormatError, NameNotFound, ShapeError
+from sparedof.atomic import atomic_open, to_json
+from sparedof.errors import ConfigurationError, LogFormatError, NameNotFound, ShapeError
 
 FORMAT = "sparedof-log"
 VERSION = 1
@@ -152,78 +153,226 @@ class Log:
             ],
             "meta": self.meta,
         }
-        blob = json.dumps(header, default=_json_default).encode()
+        blob = to_json(header).encode()
         arrays["meta.json"] = np.frombuffer(blob, dtype=np.uint8)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
-                fh.flush()
-                os.fsync(fh.fileno())
-            # mkstemp creates the file 0600; give the run file the usual mode (umask applies)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with atomic_open(path, "wb") as fh:
+            np.savez_compressed(fh, **arrays)  # type: ignore[arg-type]
         return path
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Log:
-        """Read a log written by :meth:`save`. Raises ``LogFormatError`` on a foreign file."""
+        """Read a log written by :meth:`save`. Nothing is unpickled.
+
+        Raises:
+            LogFormatError: the file is missing, not a zip archive, damaged (flipped or
+                missing bytes), not a sparedof log, of another version, or its meta.json
+                or arrays are missing or inconsistent. The message names the file and
+                the reason.
+        """
         path = Path(path)
         if not path.is_file():
             raise LogFormatError(f"no such run file: {str(path)!r}")
         try:
-            archive = np.load(path, allow_pickle=False)
-        except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError ...
-            raise LogFormatError(f"{str(path)!r} is not a sparedof log: {exc}") from exc
-        with archive:
-            if "meta.json" not in archive.files:
-                raise LogFormatError(f"{str(path)!r} is not a sparedof log (no meta.json)")
-            header = json.loads(archive["meta.json"].tobytes().decode())
-            if header.get("format") != FORMAT:
-                raise LogFormatError(f"{str(path)!r} is not a sparedof log")
-            if header.get("version") != VERSION:
-                raise LogFormatError(
-                    f"{str(path)!r} has log version {header.get('version')}, expected {VERSION}"
-                )
-            tasks: dict[str, dict[str, np.ndarray]] = {}
-            for key in archive.files:
-                if key.startswith("task/"):
-                    _, name, quantity = key.split("/", 2)
-                    tasks.setdefault(name, {})[quantity] = archive[key]
-            detections = [
-                Detection(
-                    task=d["task"],
-                    step=int(d["step"]),
-                    t=float(d["t"]),
-                    kind=d["kind"],
-                    directions=archive[f"detection/{i}"],
-                )
-                for i, d in enumerate(header["detections"])
-            ]
-            return cls(
-                t=archive["t"],
-                q=archive["q"],
-                command=archive["command"],
-                tasks=tasks,
-                detections=detections,
-                joint_names=list(header["joint_names"]),
-                meta=header["meta"],
-            )
+            with path.open("rb") as fh:
+                magic = fh.read(4)
+        except OSError as exc:
+            raise LogFormatError(f"cannot read {str(path)!r}: {exc.strerror}") from None
+        if magic not in (b"PK\x03\x04", b"PK\x05\x06"):
+            raise LogFormatError(f"{str(path)!r} is not a sparedof log: not a .npz (zip) archive")
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                return _read_archive(cls, archive, path)
+        except LogFormatError:
+            raise
+        except (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error) as exc:
+            if "pickle" in str(exc):  # numpy's wording would suggest allow_pickle=True
+                raise _bad(path, "it holds Python objects, which sparedof never loads") from None
+            kind = "zlib error" if isinstance(exc, zlib.error) else type(exc).__name__
+            raise LogFormatError(
+                f"{str(path)!r} is damaged: {kind}: {' '.join(str(exc).split())}"
+            ) from None
+
+
+def _bad(path: Path, reason: str) -> LogFormatError:
+    return LogFormatError(f"{str(path)!r} is not a valid sparedof log: {reason}")
+
+
+def _header(archive: Any, path: Path) -> dict[str, Any]:
+    """meta.json of an archive, decoded and checked (format, version, field types)."""
+    if "meta.json" not in archive.files:
+        raise LogFormatError(f"{str(path)!r} is not a sparedof log (no meta.json)")
+    raw = archive["meta.json"]
+    if raw.dtype != np.uint8 or raw.ndim != 1:
+        raise _bad(path, f"meta.json is a {raw.dtype} array of shape {raw.shape}, not bytes")
+    try:
+        header = json.loads(raw.tobytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise _bad(path, f"meta.json is not UTF-8 text (byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
+        raise _bad(
+            path, f"meta.json is not valid JSON (truncated?): {exc.msg} at {exc.pos}"
+        ) from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise LogFormatError(f"{str(path)!r} is not a sparedof log")
+    if header.get("version") != VERSION:
+        raise LogFormatError(
+            f"{str(path)!r} has log version {header.get('version')}, expected {VERSION}"
+        )
+    names = header.get("joint_names")
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise _bad(path, "meta.json's joint_names is not a list of names")
+    if not isinstance(header.get("detections"), list):
+        raise _bad(path, "meta.json's detections is not a list")
+    if not isinstance(header.get("meta"), dict):
+        raise _bad(path, "meta.json's meta is not an object")
+    return header
+
+
+def _array(archive: Any, key: str, path: Path, shape: tuple[int | None, ...]) -> np.ndarray:
+    """One numeric array of the archive, of ``shape`` (None: any length on that axis)."""
+    if key not in archive.files:
+        raise _bad(path, f"the array {key!r} is missing")
+    a = archive[key]
+    if a.dtype.kind not in "biuf":
+        raise _bad(path, f"the array {key!r} holds {a.dtype}, not numbers")
+    wrong = [s is not None and s != d for s, d in zip(shape, a.shape, strict=False)]
+    if a.ndim != len(shape) or any(wrong):
+        want = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+        raise _bad(path, f"the array {key!r} has shape {a.shape}, expected {want}")
+    return np.asarray(a)
+
+
+def _detections(archive: Any, header: dict[str, Any], path: Path, n: int) -> list[Detection]:
+    events = []
+    for i, d in enumerate(header["detections"]):
+        ok = (
+            isinstance(d, dict)
+            and isinstance(d.get("task"), str)
+            and isinstance(d.get("step"), int)
+            and isinstance(d.get("t"), (int, float))
+            and d.get("kind") in ("detect", "release")
+        )
+        if not ok:
+            raise _bad(path, f"detection event {i} in meta.json is malformed: {d!r:.80}")
+        directions = _array(archive, f"detection/{i}", path, (n, None))
+        events.append(Detection(d["task"], d["step"], float(d["t"]), d["kind"], directions))
+    return events
+
+
+def _read_archive(cls: type[Log], archive: Any, path: Path) -> Log:
+    header = _header(archive, path)
+    t = _array(archive, "t", path, (None,))
+    k = t.shape[0]
+    n = len(header["joint_names"]) or None  # a log may leave its joints unnamed
+    q = _array(archive, "q", path, (k, n))
+    n = q.shape[1]
+    command = _array(archive, "command", path, (k, n))
+    tasks: dict[str, dict[str, np.ndarray]] = {}
+    for key in archive.files:
+        if key.startswith("task/"):
+            parts = key.split("/", 2)
+            if len(parts) != 3 or not parts[1] or not parts[2]:
+                raise _bad(path, f"array name {key!r} is not task/<name>/<quantity>")
+            a = archive[key]
+            if a.dtype.kind not in "biuf" or a.ndim < 1 or a.shape[0] != k:
+                raise _bad(path, f"the array {key!r} has shape {a.shape}, expected ({k}, ...)")
+            tasks.setdefault(parts[1], {})[parts[2]] = a
+    return cls(
+        t=t,
+        q=q,
+        command=command,
+        tasks=tasks,
+        detections=_detections(archive, header, path, n),
+        joint_names=list(header["joint_names"]),
+        meta=header["meta"],
+    )
+
+
+# the in-memory budget of a recorder's log, bytes; a larger log is spooled to disk
+DEFAULT_MEMORY_BYTES = 256 << 20
+CHUNK_ROWS = 4096
+SPOOL_PREFIX = "sparedof-spool-"
+
+
+def _size(nbytes: float) -> str:
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if nbytes >= scale:
+            return f"{nbytes / scale:.1f} {unit}"
+    return f"{nbytes:.0f} B"
+
+
+class _Column:
+    """One recorded quantity: a chunk buffer of rows, then full chunks in memory or on disk."""
+
+    def __init__(self, rest: tuple[int, ...], chunk_rows: int, leading: int) -> None:
+        self.rest = rest
+        self.buf = np.full((chunk_rows, *rest), np.nan)
+        self.chunks: list[np.ndarray] = []
+        self.leading = leading  # rows before it first appeared (NaN)
+        self.file: Any = None
+        self.path: Path | None = None
+
+    @property
+    def row_bytes(self) -> int:
+        return int(self.buf[0].nbytes)
+
+    def spool_to(self, path: Path) -> None:
+        """From now on, full chunks go to the raw file ``path`` (what is held goes first)."""
+        self.path = path
+        self.file = path.open("wb")
+        block = np.full((min(max(self.leading, 1), len(self.buf)), *self.rest), np.nan)
+        left = self.leading
+        while left > 0:
+            self.file.write(block[: min(left, len(block))].tobytes())
+            left -= len(block)
+        for chunk in self.chunks:
+            self.file.write(chunk.tobytes())
+        self.chunks = []
+        self.leading = 0
+
+    def flush(self, rows: int) -> None:
+        if self.file is not None:
+            self.file.write(self.buf[:rows].tobytes())
+        else:
+            self.chunks.append(self.buf[:rows].copy())
+        self.buf.fill(np.nan)
+
+    def array(self, total: int) -> np.ndarray:
+        if self.file is not None and self.path is not None:
+            self.file.close()
+            if total == 0:
+                return np.zeros((0, *self.rest))
+            return np.memmap(str(self.path), dtype=np.float64, mode="r", shape=(total, *self.rest))
+        parts = [np.full((self.leading, *self.rest), np.nan), *self.chunks]
+        return np.concatenate(parts) if parts else np.zeros((0, *self.rest))
 
 
 class LogRecorder:
-    """Collects a run step by step into preallocated arrays, then gives a :class:`Log`.
+    """Collects a run step by step in bounded memory, then gives a :class:`Log`.
+
+    Rows are kept in chunks of :data:`CHUNK_ROWS`. When the whole log (estimated at the
+    first step from its size per row) would pass ``memory_bytes``, full chunks go to
+    raw files in a spool folder instead, and :meth:`finish` maps them read-only
+    (``np.memmap``), so the process holds about one chunk per quantity however long the
+    run. ``every=k`` keeps one step in k (steps 0, k, 2k ...); ``Detection.step`` stays
+    the control step.
 
     Args:
         n: number of joints.
-        steps: number of steps to reserve (grows if exceeded).
+        steps: number of steps the run will record (to size chunks and check the fit;
+            more may be recorded).
         joint_names: the n joint names.
         meta: JSON-serialisable description of the run.
+        every: keep every ``every``-th step, a positive integer (``log_every``).
+        memory_bytes: in-memory budget of the log, bytes (default 256 MB).
+        spool_dir: where a log beyond the budget is spooled (default: the system's
+            temporary folder); a ``sparedof-spool-<pid>-*`` folder, removed by
+            :meth:`finish`, and by a later recorder if its process was killed.
+
+    Raises:
+        ConfigurationError: ``every`` is not a positive integer; at the first step, the
+            log would not fit in the budget nor in the spool folder's free space (the
+            message says how much it needs and which ``log_every`` would fit).
     """
 
     def __init__(
@@ -232,26 +381,58 @@ class LogRecorder:
         steps: int,
         joint_names: Sequence[str] = (),
         meta: Mapping[str, Any] | None = None,
+        *,
+        every: int = 1,
+        memory_bytes: int = DEFAULT_MEMORY_BYTES,
+        spool_dir: str | os.PathLike[str] | None = None,
     ) -> None:
+        from sparedof.checks import positive
+
         self._n = n
-        self._cap = max(1, steps)
-        self._k = 0
-        self._t = np.zeros(self._cap)
-        self._q = np.zeros((self._cap, n))
-        self._cmd = np.zeros((self._cap, n))
-        self._tasks: dict[str, dict[str, np.ndarray]] = {}
+        self._every = positive("log_every", every, integer=True)
+        self._expected = max(1, -(-max(1, int(steps)) // self._every))
+        self._chunk = min(CHUNK_ROWS, max(64, self._expected))
+        self._memory = int(memory_bytes)
+        self._spool_dir = spool_dir
+        self._spool: Path | None = None
+        self._calls = 0
+        self._rows = 0  # rows kept
+        self._in_buf = 0  # rows in the current chunk
+        self._columns: dict[str, _Column] = {}
+        self._t = self._column("t", np.zeros(()))
+        self._q = self._column("q", np.zeros(n))
+        self._cmd = self._column("command", np.zeros(n))
         self.detections: list[Detection] = []
         self.joint_names = list(joint_names)
         self.meta: dict[str, Any] = dict(meta or {})
+        if self._every > 1:
+            self.meta["log_every"] = self._every
 
-    def _grow(self) -> None:
-        self._cap *= 2
-        self._t = np.resize(self._t, self._cap)
-        self._q = np.resize(self._q, (self._cap, self._n))
-        self._cmd = np.resize(self._cmd, (self._cap, self._n))
-        for quantities in self._tasks.values():
-            for key, arr in quantities.items():
-                quantities[key] = np.resize(arr, (self._cap, *arr.shape[1:]))
+    @property
+    def next_kept(self) -> bool:
+        """True if the next :meth:`record` call keeps its step (one in ``every``)."""
+        return self._calls % self._every == 0
+
+    @property
+    def steps(self) -> int:
+        """The steps recorded so far (kept or not)."""
+        return self._calls
+
+    @property
+    def spooled(self) -> bool:
+        """True when the log goes to disk (it would not fit the memory budget)."""
+        return self._spool is not None
+
+    def _column(self, key: str, value: np.ndarray) -> _Column:
+        col = self._columns.get(key)
+        if col is None:
+            col = _Column(value.shape, self._chunk, self._rows - self._in_buf)
+            if self._spool is not None:
+                col.spool_to(self._spool / f"{len(self._columns)}.f8")
+            self._columns[key] = col
+        elif col.rest != value.shape:
+            raise ShapeError(f"log quantity {key.removeprefix('task/')}", col.rest, value.shape)
+        return col
 
     def record(
         self,
@@ -260,51 +441,95 @@ class LogRecorder:
         command: np.ndarray,
         tasks: Mapping[str, Mapping[str, Any]] | None = None,
     ) -> None:
-        """Append one step. Task quantities must keep their shape from step to step."""
-        if self._k >= self._cap:
-            self._grow()
-        k = self._k
-        self._t[k] = t
-        self._q[k] = q
-        self._cmd[k] = command
+        """Append one step (kept if it is one of every ``every``). Task quantities must keep
+        their shape from step to step."""
+        call = self._calls
+        self._calls += 1
+        if call % self._every:
+            return
+        i = self._in_buf
+        self._t.buf[i] = t
+        self._q.buf[i] = q
+        self._cmd.buf[i] = command
         for name, quantities in (tasks or {}).items():
-            store = self._tasks.setdefault(name, {})
             for key, value in quantities.items():
                 value = np.asarray(value, dtype=float)
-                arr = store.get(key)
-                if arr is None:
-                    arr = np.full((self._cap, *value.shape), np.nan)
-                    store[key] = arr
-                elif arr.shape[1:] != value.shape:
-                    raise ShapeError(f"log quantity {name}/{key}", arr.shape[1:], value.shape)
-                arr[k] = value
-        self._k += 1
+                self._column(f"task/{name}/{key}", value).buf[i] = value
+        self._rows += 1
+        self._in_buf += 1
+        if self._rows == 1:
+            self._check_fit()
+        if self._in_buf == self._chunk:
+            for col in self._columns.values():
+                col.flush(self._in_buf)
+            self._in_buf = 0
+
+    def _check_fit(self) -> None:
+        """At the first row: keep the log in memory, spool it, or refuse the run."""
+        import shutil
+        import tempfile
+
+        row = sum(c.row_bytes for c in self._columns.values())
+        need = row * self._expected
+        if need <= self._memory:
+            return
+        base = Path(self._spool_dir) if self._spool_dir is not None else Path(tempfile.gettempdir())
+        try:
+            free = shutil.disk_usage(base).free
+        except OSError:
+            free = 0
+        if need > 0.9 * free:
+            fit = -(-need // max(1, int(0.9 * free))) * self._every
+            raise ConfigurationError(
+                f"this run's log would need {_size(need)} ({self._expected} steps x {row} B): "
+                f"more than the {_size(self._memory)} memory budget and the {_size(free)} "
+                f"free in {str(base)!r} to spool it; record one step in {fit} or more "
+                f"(log_every={fit}) or shorten the run"
+            )
+        _remove_stale_spools(base)
+        self._spool = Path(tempfile.mkdtemp(prefix=f"{SPOOL_PREFIX}{os.getpid()}-", dir=base))
+        for i, col in enumerate(self._columns.values()):
+            col.spool_to(self._spool / f"{i}.f8")
 
     def detection(self, event: Detection) -> None:
         """Record a detection event."""
         self.detections.append(event)
 
     def finish(self) -> Log:
-        """The recorded steps as a :class:`Log` (arrays trimmed to the steps recorded)."""
-        k = self._k
+        """The recorded steps as a :class:`Log`. A spooled log's arrays are read-only maps
+        of files already unlinked (the disk space returns when the Log is dropped)."""
+        for col in self._columns.values():
+            col.flush(self._in_buf)
+        self._in_buf = 0
+        k = self._rows
+        arrays = {key: col.array(k) for key, col in self._columns.items()}
+        if self._spool is not None:
+            import shutil
+
+            shutil.rmtree(self._spool, ignore_errors=True)  # maps keep their data alive
+        tasks: dict[str, dict[str, np.ndarray]] = {}
+        for key, a in arrays.items():
+            if key.startswith("task/"):
+                _, name, quantity = key.split("/", 2)
+                tasks.setdefault(name, {})[quantity] = a
         return Log(
-            t=self._t[:k].copy(),
-            q=self._q[:k].copy(),
-            command=self._cmd[:k].copy(),
-            tasks={
-                n: {key: a[:k].copy() for key, a in qs.items()} for n, qs in self._tasks.items()
-            },
+            t=arrays["t"],
+            q=arrays["q"],
+            command=arrays["command"],
+            tasks=tasks,
             detections=list(self.detections),
             joint_names=self.joint_names,
             meta=self.meta,
         )
 
 
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"cannot store {type(obj).__name__} in a log's meta")
+def _remove_stale_spools(base: Path) -> None:
+    """Remove the spool folders of recorders whose process is gone (killed mid-run)."""
+    import shutil
+
+    from sparedof.atomic import process_alive
+
+    for folder in base.glob(f"{SPOOL_PREFIX}*"):
+        pid = folder.name[len(SPOOL_PREFIX) :].split("-", 1)[0]
+        if pid.isdigit() and not process_alive(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.checks import as_array, as_vector, readonly
+from sparedof.checks import as_array, as_vector, non_negative, readonly
 from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError
 from sparedof.estimation.covariance import PYTHON_MAX_N, make_covariance
 from sparedof.estimation.detectors import DetectionEvent, Detector, make_detector
@@ -50,22 +50,13 @@ from sparedof.estimation.steps import StepFilter
 
 __all__ = ["ACCUMULATE_SLOPE", "ESTIMATED_NOISE_D_FLOOR", "NOISE_SLOPE", "JacobianEstimator"]
 
+_FLOAT = np.dtype(np.float64)
 #: Default ``noise_slope`` with a detector, px/rad.
 NOISE_SLOPE = 10.0
 #: With an estimated (not given) noise, the noise clamp of the pivots stays above this, rad⁻².
 ESTIMATED_NOISE_D_FLOOR = 1e5
 #: Default ``accumulate_slope`` with a detector, px/rad.
 ACCUMULATE_SLOPE = 50.0
-
-
-def _non_negative(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, bool) or not (
-        isinstance(value, (int, float, np.integer, np.floating))
-        and math.isfinite(value)
-        and value >= 0.0
-    ):
-        raise ConfigurationError(f"{name} must be a finite number >= 0 {unit}, got {value!r}")
-    return float(value)
 
 
 def _pivot_clamp(d_max: Any, P0: np.ndarray) -> float:
@@ -161,6 +152,7 @@ class JacobianEstimator:
             raise ConfigurationError(f"rho must be in (0, 1], got {rho!r}")
         P = np.eye(n) if P0 is None else as_array("P0", P0, (n, n))
         self._m, self._n, self._rho = m, n, float(rho)
+        self._m_shape, self._n_shape = (m,), (n,)
         self._covariance = make_covariance(covariance, P, rho, python_max_n)
         self._d_max = _pivot_clamp(d_max, P)
         self._detector = self._make_detector(detector, detector_options, n)
@@ -170,22 +162,8 @@ class JacobianEstimator:
         self._noise_slope2 = 0.0 if math.isinf(slope) else slope**2
         # with an estimated noise the clamp never goes below this, rad⁻²
         self._slope_floor = 0.0 if noise_px is not None else ESTIMATED_NOISE_D_FLOOR
-        acc = _slope(
-            "accumulate_slope", accumulate_slope, ACCUMULATE_SLOPE if with_detector else math.inf
-        )
-        if isinstance(accumulate_max, bool) or not (
-            isinstance(accumulate_max, (int, np.integer)) and accumulate_max >= 1
-        ):
-            raise ConfigurationError(
-                f"accumulate_max must be an integer >= 1 step, got {accumulate_max!r}"
-            )
-        given2 = 0.0 if noise_px is None else float(noise_px) ** 2
-        self._steps_in = StepFilter(
-            n,
-            m,
-            _non_negative("dead_zone", dead_zone, "rad"),
-            0.0 if math.isinf(acc) else 2.0 * given2 / acc**2,  # |ΣΔθ|² an update needs, rad²
-            int(accumulate_max),
+        self._steps_in = self._make_step_filter(
+            dead_zone, noise_px, accumulate_slope, accumulate_max, with_detector
         )
         # Ĵ and, with a detector, D (C stored unsymmetrised, error_covariance.py) stacked
         # as [Ĵ; D]: both take a rank-1 update with the gain as right factor, so one
@@ -200,6 +178,7 @@ class JacobianEstimator:
         det = self._detector
         self._observe_always = det is not None and type(det).observe is not Detector.observe
         self._N_none = readonly(np.zeros((n, 0)))
+        self._identity = np.eye(n)
         self._N = self._N_none  # the latched N (a read-only copy), and its source
         self._N_source: np.ndarray | None = None
         self._projector: np.ndarray | None = None  # I − N Nᵀ while latched
@@ -225,14 +204,25 @@ class JacobianEstimator:
         det.bind(n)
         return det
 
+    def _make_step_filter(
+        self, dead_zone: Any, noise_px: Any, slope: Any, most: Any, with_detector: bool
+    ) -> StepFilter:
+        acc = _slope("accumulate_slope", slope, ACCUMULATE_SLOPE if with_detector else math.inf)
+        if isinstance(most, bool) or not (isinstance(most, (int, np.integer)) and most >= 1):
+            raise ConfigurationError(f"accumulate_max must be an integer >= 1 step, got {most!r}")
+        given2 = 0.0 if noise_px is None else float(noise_px) ** 2
+        # |ΣΔθ|² a summed update needs, rad² (0: no summing)
+        need = 0.0 if math.isinf(acc) else 2.0 * given2 / acc**2
+        return StepFilter(self._n, self._m, non_negative("dead_zone", dead_zone), need, int(most))
+
     def _make_noise(self, noise_px: Any, window: Any, floor_px: Any, online: bool) -> NoiseEstimate:
         if noise_px is not None:
-            noise_px = _non_negative("noise_px", noise_px, "px")
+            noise_px = non_negative("noise_px", noise_px)
         if isinstance(window, bool) or not (isinstance(window, (int, np.integer)) and window >= 8):
             raise ConfigurationError(
                 f"noise_window must be an integer >= 8 updates, got {window!r}"
             )
-        floor = _non_negative("noise_floor_px", floor_px, "px")
+        floor = non_negative("noise_floor_px", floor_px)
         # only a detector reads the online estimate (and only when not given)
         return NoiseEstimate(self._m, noise_px, online, int(window), floor)
 
@@ -240,6 +230,7 @@ class JacobianEstimator:
         """Views into the buffers (rebuilt after a copy: deepcopy does not keep views)."""
         m = self._m
         self._J = self._stacked[:m]  # the untruncated RLS estimate Ĵ
+        self._J_view = readonly(self._J.view())  # what a snapshot shows of it
         if self._error is not None:
             self._error.D = self._stacked[m:]
         self._e = self._v[:m]
@@ -249,7 +240,7 @@ class JacobianEstimator:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for name in ("_J", "_e", "_g", "_v_column", "_K_row"):
+        for name in ("_J", "_J_view", "_e", "_g", "_v_column", "_K_row"):
             state.pop(name, None)
         return state
 
@@ -273,57 +264,56 @@ class JacobianEstimator:
             ShapeError: wrong shape. NonFiniteError: NaN/inf, or values whose
             squares overflow. The state is unchanged in every case.
         """
-        h, y, hh = self._checked(dtheta, dx)
-        step = self._steps_in.accept(h, y, hh)
-        if step is None:
-            return False
-        h, y, hh = step
-        self._learn(h, y)
-        self._count += 1
-        self._J_read = self._sv_read = None
-        self._detect(h, hh)
-        return True
-
-    def _checked(self, dtheta: Any, dx: Any) -> tuple[np.ndarray, np.ndarray, float]:
-        """(Δθ, Δx, |Δθ|²) as float vectors, or the error that leaves the state as it is."""
-        h = as_vector("dtheta", dtheta, self._n, finite=False)
-        y = as_vector("dx", dx, self._m, finite=False)
+        # float vectors of the right shape pass as they are; anything else is converted
+        # and checked by as_vector (finiteness through the squares below)
+        h, y = dtheta, dx
+        if type(h) is not np.ndarray or h.dtype is not _FLOAT or h.shape != self._n_shape:
+            h = as_vector("dtheta", dtheta, self._n, finite=False)
+        if type(y) is not np.ndarray or y.dtype is not _FLOAT or y.shape != self._m_shape:
+            y = as_vector("dx", dx, self._m, finite=False)
         hh = float(h.dot(h))
-        if not (math.isfinite(hh) and math.isfinite(float(y.dot(y)))):
-            as_vector("dtheta", h, self._n)
-            as_vector("dx", y, self._m)
-            raise NonFiniteError(
-                f"dtheta or dx too large (|dtheta|² = {hh}, |dx|² = {float(y.dot(y))} overflow)"
-            )
-        return h, y, hh
+        yy = float(y.dot(y))
+        if not (math.isfinite(hh) and math.isfinite(yy)):
+            self._refuse(h, y, hh, yy)
+        steps_in = self._steps_in
+        if hh <= steps_in.dead_zone2 or steps_in.sums:  # else the step is the update
+            step = steps_in.accept(h, y, hh)
+            if step is None:
+                return False
+            h, y, hh = step
 
-    def _learn(self, h: np.ndarray, y: np.ndarray) -> None:
-        """Eq. (5) then eq. (4) for the update (h = Δθ rad, y = Δx), with C and σ̂."""
         K = self._covariance.gain  # K_{k−1} until the covariance form rewrites it
-        online = self._noise.online
-        if online:
+        noise = self._noise
+        if noise.online:  # what K_{k−1} predicted of this step, for the noise sample
             c = 1.0 - float(K.dot(h))
-        self._covariance.update(h, self._pivot_bound())
+        d_max = self._d_max
+        if self._noise_slope2:  # under sensor noise, no pivot whose noise slopes pass it
+            var = noise.variance()
+            if var > 0.0:
+                d_max = min(d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
+        self._covariance.update(h, d_max)  # eq. (5): K = P Δθ / (ρ + Δθᵀ P Δθ), P ← P(k)
         v = self._v
         self._stacked.dot(h, out=v)  # [Ĵ Δθ; D Δθ]
         e = self._e
         np.subtract(y, e, out=e)  # the innovation e = Δx − Ĵ Δθ
         if self._error is not None:
-            self._error.left_factor(h, K, self._g)  # D Δθ → g
-        # Ĵ ← Ĵ + e Kᵀ (eq. 4) and D ← D + g Kᵀ, as one (m+n, 1)·(1, n) product
+            self._error.left_factor(h, K, self._g)  # D Δθ → g, C's update D ← D + g Kᵀ
+        # eq. (4), Ĵ ← Ĵ + e Kᵀ, and D ← D + g Kᵀ, as one (m+n, 1)·(1, n) product
         self._v_column.dot(self._K_row, out=self._dstacked)
         np.add(self._stacked, self._dstacked, out=self._stacked)
-        if online:
-            self._noise.record(e, c)
+        if noise.online:
+            noise.record(e, c)
+        self._count += 1
+        self._J_read = self._sv_read = None
+        if self._detector is not None:
+            self._detect(h, hh)
+        return True
 
-    def _pivot_bound(self) -> float:
-        """The clamp of the pivots for this update, rad⁻²: ``d_max`` and, under sensor
-        noise, no pivot beyond the one whose noise slopes reach ``noise_slope``."""
-        if self._noise_slope2:
-            var = self._noise.variance()
-            if var > 0.0:
-                return min(self._d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
-        return self._d_max
+    def _refuse(self, h: np.ndarray, y: np.ndarray, hh: float, yy: float) -> None:
+        """Raise the error for a step with NaN, inf or squares that overflow."""
+        as_vector("dtheta", h, self._n)
+        as_vector("dx", y, self._m)
+        raise NonFiniteError(f"dtheta or dx too large (|dtheta|² = {hh}, |dx|² = {yy} overflow)")
 
     def _detect(self, h: np.ndarray, hh: float) -> None:
         """Count the update's direction in E; on a check, show the detector a snapshot."""
@@ -339,14 +329,15 @@ class JacobianEstimator:
                 self._events.append(event)
 
     def snapshot(self) -> EstimateSnapshot:
-        """The read-only view of the estimator a detector sees (see its fields)."""
-        return EstimateSnapshot(
-            step=self._count,
-            J=readonly(self._J.copy()),
-            noise_variance=self._noise.variance(),
-            read_factor=self._covariance.factor,
-            read_excitation=self._excitation_matrix,
-            read_error_covariance=self._error_matrix,
+        """The read-only view of the estimator a detector sees (see its fields); its
+        arrays show the state at this call until the next update (copy to keep)."""
+        return EstimateSnapshot(  # fields in order: step, J, noise_variance, readers
+            self._count,
+            self._J_view,
+            self._noise.variance(),
+            self._covariance.factor,
+            self._excitation_matrix,
+            self._error_matrix,
         )
 
     def _excitation_matrix(self) -> np.ndarray:
@@ -368,7 +359,8 @@ class JacobianEstimator:
             self._projector = None
         else:
             self._N = readonly(np.array(N, dtype=float))
-            self._projector = np.eye(self._n) - self._N.dot(self._N.T)
+            NNt = self._N.dot(self._N.T)
+            self._projector = np.subtract(self._identity, NNt, out=NNt)
         self._J_read = self._sv_read = None
 
     def release(self) -> None:
@@ -505,6 +497,11 @@ class JacobianEstimator:
     def excitation(self) -> np.ndarray:
         """(n, n) Σ Δθ Δθᵀ / |Δθ|² over accepted updates (kept with a detector only)."""
         return readonly(self._excitation_matrix())
+
+    @property
+    def d_max(self) -> float:
+        """The clamp of the pivots after forgetting, rad⁻² (inf: none)."""
+        return self._d_max
 
     @property
     def rho(self) -> float:

@@ -124,16 +124,26 @@ def figure(
 
 
 def save(fig: Any, path: Path | str, formats: Sequence[str] = ("png",)) -> list[Path]:
-    """Write ``fig`` once per format, next to ``path`` (its suffix replaced). Returns the files."""
+    """Write ``fig`` once per format, next to ``path`` (its suffix replaced), atomically.
+
+    Returns:
+        the files written.
+
+    Raises:
+        OutputError: a file cannot be written (:mod:`sparedof.atomic`).
+    """
+    from sparedof.atomic import atomic_open
+
     base = Path(path)
     base.parent.mkdir(parents=True, exist_ok=True)
     out = []
     with context():
         for fmt in parse_formats(formats):
             target = base.with_suffix("." + fmt)
-            if fmt == "png":  # light compression: a third of the time, files ~1.3x larger
-                fig.savefig(target, format=fmt, dpi=PNG_DPI, pil_kwargs={"compress_level": 2})
-            else:
-                fig.savefig(target, format=fmt)
+            with atomic_open(target, "wb") as fh:  # the one atomic writer
+                if fmt == "png":  # light compression: a third of the time, files ~1.3x larger
+                    fig.savefig(fh, format=fmt, dpi=PNG_DPI, pil_kwargs={"compress_level": 2})
+                else:
+                    fig.savefig(fh, format=fmt)
             out.append(target)
     return out

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.atomic import write_text
 from sparedof.errors import ConfigurationError, LogFormatError
 from sparedof.viz import scene
 from sparedof.viz.animation import Animation
@@ -441,19 +441,8 @@ def save_page(text: str, path: str | os.PathLike[str]) -> Path:
 
 
 def _write_text(out: Path, text: str) -> Path:
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # a page to share: readable like any file written with open()
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return out
+    """Write the page atomically (:func:`sparedof.atomic.write_text`)."""
+    return Path(write_text(out, text))
 
 
 def read_page_data(html: str) -> Mapping[str, Any]:
