@@ -368,7 +368,10 @@ class ScenarioFile:
         params = dict(self.parameters)
         for key, value in (overrides or {}).items():
             if key not in self.parameters:
-                raise ParameterNotFound(key, list(self.parameters), context=self.path.name)
+                exc = ParameterNotFound(key, list(self.parameters), context=self.path.name)
+                hint = f"`sparedof run {self.path} --help` gives their defaults, units, meaning"
+                exc.args = (f"{exc.args[0]}; {hint}",)
+                raise exc
             params[key] = coerce(key, value, self.parameters[key])
         for key, spec in self.specs.items():
             spec.check(key, params[key])
