@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import subprocess
 import sys
 import time
 from collections.abc import Mapping, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +26,78 @@ def _write_json(path: Path, data: Any) -> Path:
     return write_json(path, data)
 
 
+def _simulate(runs: Sequence[Any], viz: bool, quiet: bool, status: Any) -> dict[str, Any]:
+    """Run every run; several side by side (forked) when there is no live view. Returns logs."""
+    from sparedof.pipeline import run_jobs
+
+    if viz or len(runs) < 2:
+        logs = {}
+        for run in runs:
+            if viz:
+                run.simulation.viz = True
+            logs[run.name] = run.execute(progress=False if quiet else None)
+        return logs
+    names = ", ".join(run.name for run in runs)
+    with status.phase(f"simulating {names}"):
+        return run_jobs({run.name: partial(run.execute, progress=False) for run in runs}, status)
+
+
+def _hold_live_views(runs: Sequence[Any], hold_s: float | None, quiet: bool) -> None:
+    """Keep the runs' live views open ``hold_s`` seconds (None: until Ctrl-C), then close them."""
+    views = [v for v in (getattr(r.simulation, "live", None) for r in runs) if v is not None]
+    try:
+        if views and (hold_s is None or hold_s > 0):
+            until = "Ctrl-C to close it" if hold_s is None else f"closing in {hold_s:g} s"
+            if not quiet:
+                print(
+                    f"sparedof: the live view stays open at {views[-1].url} ({until})", flush=True
+                )
+            deadline = math.inf if hold_s is None else time.monotonic() + hold_s
+            while time.monotonic() < deadline:
+                time.sleep(min(0.25, max(0.0, deadline - time.monotonic())))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for view in views:
+            view.close()
+
+
+def _figures(sf: Any, logs: Mapping[str, Any], out: Path, formats: Sequence[str]) -> list[Path]:
+    """The scenario file's figures, in ``formats`` when its ``figures`` takes them."""
+    import inspect
+
+    if sf.figures is None:
+        return []
+    if "formats" in inspect.signature(sf.figures).parameters:
+        return [Path(p) for p in sf.figures(logs, out, formats=tuple(formats))]
+    return [Path(p) for p in sf.figures(logs, out)]
+
+
+def _outputs(
+    sf: Any,
+    logs: Mapping[str, Any],
+    out: Path,
+    playback: Sequence[str],
+    formats: Sequence[str],
+    status: Any,
+) -> list[Path]:
+    """Figures and playback pages, side by side (figures in a forked child). Returns the files."""
+    from sparedof.pipeline import run_jobs
+
+    pages = [name for name in playback if name in logs]
+    jobs: dict[str, Any] = {}
+    if sf.figures is not None:
+        jobs["figures"] = lambda: _figures(sf, logs, out, formats)
+    if pages:
+        jobs["page"] = lambda: [_playback(logs[n], out / "playback.html") for n in pages]
+    if not jobs:
+        return []
+    label = " and ".join({"figures": "figures", "page": "playback page"}[k] for k in jobs)
+    with status.phase(label):
+        done = run_jobs(jobs, status)
+    return [p for key in jobs for p in done[key]]
+
+
 def _execute(
     scenario_path: Path,
     overrides: Mapping[str, Any],
@@ -32,28 +107,32 @@ def _execute(
     playback: Sequence[str] = (),
     viz: bool = False,
     log_every: int | None = None,
+    formats: Sequence[str] = ("png",),
+    viz_hold: float | None = 0.0,
 ) -> tuple[dict[str, Any], list[Path]]:
-    """Build and run every run of a scenario file; save what was asked. Returns (summary, files)."""
+    """Build and run every run of a scenario file; save what was asked. Returns (summary, files).
+
+    Progress goes to stderr on a terminal (nothing with ``quiet``); the table and the
+    files written go to stdout (nothing with ``quiet``).
+    """
     from sparedof.checks import positive
+    from sparedof.pipeline import Status
     from sparedof.report import summarize
     from sparedof.scenario import load_scenario
 
-    sf = load_scenario(scenario_path)
-    scenario = sf.build(overrides)
+    status = Status(enabled=False if quiet else None)
+    with status.phase(f"loading {scenario_path.name}"):
+        sf = load_scenario(scenario_path)
+        scenario = sf.build(overrides)
     if log_every is not None:
         every = positive("--log-every", log_every, integer=True)
         for run in scenario.runs:
             run.simulation.log_every = every
-    logs = {}
-    for run in scenario.runs:
+    try:
+        logs = _simulate(scenario.runs, viz, quiet, status)
+    finally:
         if viz:
-            run.simulation.viz = True
-        try:
-            logs[run.name] = run.execute(progress=False if quiet else None)
-        finally:
-            live = getattr(run.simulation, "live", None)
-            if live is not None:
-                live.close()
+            _hold_live_views(scenario.runs, viz_hold, quiet)
     summary = summarize(logs)
     for name in summary:
         summary[name]["parameters"] = scenario.parameters
@@ -61,7 +140,7 @@ def _execute(
         if sf.report is not None:
             summary[name]["report"] = sf.report(logs[name])
     try:
-        written = _save_outputs(sf, logs, summary, out, json_path, playback)
+        written = _save_outputs(sf, logs, summary, out, json_path, playback, formats, status)
     except OutputError as exc:
         if not quiet:  # what was computed is shown, and saved elsewhere
             _print_results(scenario.name, sf, summary, [])
@@ -91,19 +170,19 @@ def _save_outputs(
     out: Path | None,
     json_path: Path | None,
     playback: Sequence[str],
+    formats: Sequence[str] = ("png",),
+    status: Any = None,
 ) -> list[Path]:
     """Write the runs, the summary, the figures and the page that were asked for."""
+    from sparedof.pipeline import Status
+
     written: list[Path] = []
     if out is not None:
         for name, log in logs.items():
             written.append(log.save(out / f"{name}.npz"))
         written.append(_write_json(out / "summary.json", summary))
-        if sf.figures is not None:
-            written.extend(Path(p) for p in sf.figures(logs, out))
-        for name in playback:
-            if name not in logs:
-                continue
-            written.append(_playback(logs[name], out / "playback.html"))
+        status = status if status is not None else Status(enabled=False)
+        written.extend(_outputs(sf, logs, out, playback, formats, status))
     if json_path is not None:
         written.append(_write_json(json_path, summary))
     return written
@@ -140,17 +219,33 @@ def _playback(log: Any, path: Path) -> Path:
     return Path(write_html(log, path))
 
 
+def _formats(args: argparse.Namespace) -> tuple[str, ...]:
+    from sparedof.plots.style import parse_formats
+
+    return parse_formats(getattr(args, "format", None) or "png")
+
+
 def cmd_paper(args: argparse.Namespace) -> int:
-    """``sparedof paper [--out DIR]``: both cases of tasks/paper_4dof.py, table, figures, page."""
+    """``sparedof paper [--out DIR] [--format png,pdf,svg] [--quiet]``: both cases, table,
+    figures, page; the simulations side by side, then the figures beside the page."""
     from sparedof.scenario import find_task_file
 
     path = find_task_file("paper_4dof.py")
     quiet = bool(getattr(args, "quiet", False))
+    formats = _formats(args)
     check_outputs(Path(args.out), None, need_bytes=PAPER_OUTPUT_BYTES)
     t0 = time.perf_counter()
-    _execute(path, {"case": "both"}, Path(args.out), None, quiet, playback=("case2",))
+    summary, _ = _execute(
+        path, {"case": "both"}, Path(args.out), None, quiet, playback=("case2",), formats=formats
+    )
     if not quiet:
-        print(f"total wall time {time.perf_counter() - t0:.2f} s")
+        sims = sum(float(s.get("wall_time_s") or 0.0) for s in summary.values())
+        total = time.perf_counter() - t0
+        ratio = f"{total / sims:.1f}x " if sims > 0 else ""
+        print(
+            f"total wall time {total:.2f} s, {ratio}the simulations' {sims:.2f} s "
+            "(run side by side; then the figures beside the page)"
+        )
     return 0
 
 
@@ -164,16 +259,29 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides = parse_assignments(args.param or [])
     out = Path(args.out) if args.out else None
     json_path = Path(args.json) if args.json else None
+    formats = _formats(args)
     check_outputs(out, json_path)
-    every = getattr(args, "log_every", None)
-    _execute(path, overrides, out, json_path, bool(args.quiet), viz=bool(args.viz), log_every=every)
+    hold = getattr(args, "viz_hold", None)
+    _execute(
+        path,
+        overrides,
+        out,
+        json_path,
+        bool(args.quiet),
+        viz=bool(args.viz),
+        log_every=getattr(args, "log_every", None),
+        formats=formats,
+        viz_hold=None if hold is None else float(hold),
+    )
     return 0
 
 
 def cmd_play(args: argparse.Namespace) -> int:
+    """``sparedof play RUN [--html PAGE] [--speed X]``: the run's page, served or written."""
+    from sparedof.pipeline import Status
     from sparedof.viz.cli import play_command
 
-    return play_command(args)
+    return play_command(args, Status())
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -193,17 +301,135 @@ def _repo_root() -> Path:
     )
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    """``sparedof bench [NAMES]``: run benchmarks/bench_<name>.py, each in its own process."""
+BENCH_ABOUT_S = {
+    "estimator": (220, 60),
+    "noise": (70, 70),
+    "paper": (40, 12),
+    "scaling": (60, 25),
+    "stack": (120, 40),
+}
+"""About how long each benchmark takes on a quiet 2-core machine, s: (full, --quick).
+The durations measured by ``sparedof bench`` (``out/bench/durations.json``) take over."""
+
+
+def _bench_files() -> dict[str, Path]:
     root = _repo_root()
-    available = sorted(p.stem[len("bench_") :] for p in (root / "benchmarks").glob("bench_*.py"))
+    return {p.stem[len("bench_") :]: p for p in sorted((root / "benchmarks").glob("bench_*.py"))}
+
+
+def _about(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+
+def bench_catalogue(durations_file: Path | None = None) -> list[tuple[str, str, str]]:
+    """(name, what it measures, about how long) of each benchmark in benchmarks/."""
+    import ast
+
+    measured: dict[str, Any] = {}
+    if durations_file is not None and durations_file.is_file():
+        try:
+            measured = json.loads(durations_file.read_text())
+        except ValueError:
+            measured = {}
+    out = []
+    for name, path in _bench_files().items():
+        doc = ast.get_docstring(ast.parse(path.read_text())) or ""
+        what = " ".join(doc.split("\n\n")[0].split()) or "(no description)"
+        full, fast = (measured.get(name, {}).get(k) for k in ("full", "quick"))
+        guess = BENCH_ABOUT_S.get(name)
+        full = full if full is not None else (guess[0] if guess else None)
+        fast = fast if fast is not None else (guess[1] if guess else None)
+        about = "duration not measured yet"
+        if full is not None:
+            about = f"about {_about(full)}" + (f", --quick {_about(fast)}" if fast else "")
+        out.append((name, what, about))
+    return out
+
+
+def bench_help(durations_file: Path | None = None) -> str:
+    """The benchmarks' list for ``sparedof bench --help``."""
+    import textwrap
+
+    try:
+        rows = bench_catalogue(durations_file)
+    except SparedofError as exc:
+        return str(exc)
+    lines = ["benchmarks (what each measures; about how long):"]
+    for name, what, about in rows:
+        lines.append(f"  {name} ({about})")
+        lines += textwrap.wrap(what, 84, initial_indent="      ", subsequent_indent="      ")
+    lines += [
+        "",
+        "Results go to OUT/RESULTS.md (default out/bench/); --record writes",
+        "benchmarks/RESULTS.md instead (the tracked tables).",
+    ]
+    return "\n".join(lines)
+
+
+def _relay(cmd: list[str], cwd: Path, env: dict[str, str], status: Any) -> int:
+    """Run ``cmd``, printing its output as it comes; the status line shows it is alive."""
+    import queue
+    import threading
+
+    proc = subprocess.Popen(
+        cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    lines: queue.Queue[str | None] = queue.Queue()
+
+    def read() -> None:
+        stream = proc.stdout
+        if stream is not None:
+            for line in stream:
+                lines.put(line.rstrip("\n"))
+        lines.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+    try:
+        while (line := lines.get()) is not None:
+            status.print(line)
+        return proc.wait()
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """``sparedof bench [NAMES] [--quick] [--record] [--out DIR]``: run benchmarks/bench_<name>.py,
+    each in its own process; results to DIR/RESULTS.md (or benchmarks/RESULTS.md with --record)."""
+    import os
+
+    from sparedof.pipeline import Status
+
+    root = _repo_root()
+    available = list(_bench_files())
     names = list(args.names) or available
     for name in names:
         if name not in available:
             raise NameNotFound(name, available, context="benchmarks/")
-    status = 0
+    out = Path(getattr(args, "out", None) or "out/bench").resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    quick, record = bool(getattr(args, "quick", False)), bool(getattr(args, "record", False))
+    env = dict(os.environ, SPAREDOF_BENCH_OUT=str(out), PYTHONUNBUFFERED="1")
+    env.update(SPAREDOF_BENCH_QUICK="1" if quick else "0", SPAREDOF_BENCH_RECORD="1" * record)
+    status, durations = Status(), _load_durations(out / "durations.json")
+    code = 0
     for name in names:
-        print(f"== bench {name}", flush=True)
-        result = subprocess.run([sys.executable, "-m", f"benchmarks.bench_{name}"], cwd=root)
-        status = status or result.returncode
-    return status
+        cmd = [sys.executable, "-m", f"benchmarks.bench_{name}", *(["--quick"] * quick)]
+        t0 = time.perf_counter()
+        with status.phase(f"bench {name}" + " (quick)" * quick):
+            result = _relay(cmd, root, env, status)
+        durations.setdefault(name, {})["quick" if quick else "full"] = time.perf_counter() - t0
+        code = code or result
+    _write_json(out / "durations.json", durations)
+    where = root / "benchmarks" / "RESULTS.md" if record else out / "RESULTS.md"
+    print(f"results: {where}")
+    return code
+
+
+def _load_durations(path: Path) -> dict[str, dict[str, float]]:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
