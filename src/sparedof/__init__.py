@@ -31,6 +31,7 @@ if TYPE_CHECKING:  # the same names as _LAZY, for type checkers and IDEs
         features,
         kernels,
         log,
+        pipeline,
         placement,
         plots,
         report,
@@ -120,8 +121,8 @@ _LAZY: dict[str, str] = {
 }
 _SUBMODULES = (
     "atomic", "camera", "checks", "cli", "commands", "errors", "estimation", "features",
-    "kernels", "log", "placement", "plots", "report", "resolve", "robot", "scenario", "sim",
-    "subspace", "sweep", "tasks", "trajectories", "viz",
+    "kernels", "log", "pipeline", "placement", "plots", "report", "resolve", "robot",
+    "scenario", "sim", "subspace", "sweep", "tasks", "trajectories", "viz",
 )  # fmt: skip
 
 __all__ = [  # the names of _LAZY and _SUBMODULES (tests/test_package.py checks)
@@ -172,6 +173,7 @@ __all__ = [  # the names of _LAZY and _SUBMODULES (tests/test_package.py checks)
     "load_scenario",
     "log",
     "paper_rig",
+    "pipeline",
     "place_stereo",
     "placement",
     "plots",
