@@ -264,3 +264,18 @@ def test_schedule_sorts_checks_and_hands_out_due_events(arm4dof: Robot) -> None:
     assert len(schedule.pending()) == 2  # every run gets the whole schedule again
     with pytest.raises(errors.ConfigurationError, match="TaskSwitch or a JointFault"):
         Schedule([("posture", 0.1)], tasks, arm4dof.joint_index)  # type: ignore[list-item]
+
+
+def test_final_reads_the_task_contract_only(arm4dof: Robot) -> None:
+    from sparedof.tasks import LinearTask
+
+    # a task that reports its own null space (as an adaptive one does) gets a final entry,
+    # a model task (null_space None) and a switched-off one do not
+    N = np.array([[0.0], [0.6], [-0.8], [0.0]])
+    spared = LinearTask(np.eye(4)[:1], null_space=N, name="spared")
+    model = Posture(arm4dof, {"joint3": GOAL})
+    off = Switchable(LinearTask(np.eye(4)[1:2], null_space=N, name="off"), on=False)
+    sim = Simulation(arm4dof, Stack([spared, model, off]), dt=0.01, q0=np.zeros(4))
+    final = sim.run(0.05, progress=False).meta["final"]
+    assert set(final) == {"spared"}
+    np.testing.assert_array_equal(final["spared"]["redundant_directions"], N)
