@@ -69,6 +69,7 @@ PARAMETERS: dict[str, Any] = {
     "diameter": 0.05,  # m, the target circle
     "period": 5.0,  # s per turn
     "noise_px": 0.0,
+    "quantize_px": 0.0,  # px, pixel grid of the camera (0: none)
     "seed": 0,
 }
 
@@ -220,7 +221,12 @@ def build(params: dict[str, Any]) -> Scenario:
         min_steps=round(hold / dt) + 50,
     )
     servo = AdaptiveVisualServo(
-        FeatureSensor(features, noise_px=params["noise_px"], seed=params["seed"]),
+        FeatureSensor(
+            features,
+            noise_px=params["noise_px"],
+            quantize_px=params["quantize_px"] or None,
+            seed=params["seed"],
+        ),
         ImageTarget(cams, [p0], path),
         estimator,
         gain=params["gain"],

@@ -16,7 +16,12 @@ Per task (``summary["tasks"][name]``):
   principal angle between the detected null space at the end of the run and the
   true one from Pinocchio (None when nothing was detected; when the dimensions
   differ, how far the smaller one is from lying inside the larger: compare
-  ``count`` with ``true_count``).
+  ``count`` with ``true_count``); from the truth's checks during the run, while
+  something was latched (``sparedof.latch_watch``): ``worst_latched_angle_deg``
+  (largest angle of the latched span from inside the true null space at any check,
+  90 when it held more directions than the truth; None if nothing was latched),
+  ``latched_checks``, ``max_latched_count``, ``over_count`` and ``first_right_s``
+  (first check with the true count within 5°).
 
 A run's summary adds ``dt``, ``steps``, ``duration_s``, ``wall_time_s``, the primary
 task's ``rms_image_error_px`` and ``redundancy`` hoisted to the top, and per joint goal
@@ -132,7 +137,18 @@ def _task_summary(log: Log, name: str, after_s: float) -> dict[str, Any]:
                 else (90.0 if count and truth_raw is not None else None)  # truth is {0}
             ),
         }
+        for key in _WATCHED:  # the truth's checks while latched (sparedof.latch_watch)
+            out["redundancy"][key] = (final or {}).get(key)
     return out
+
+
+_WATCHED = (
+    "worst_latched_angle_deg",
+    "latched_checks",
+    "max_latched_count",
+    "over_count",
+    "first_right_s",
+)
 
 
 def _k(directions: Any) -> int:

@@ -42,6 +42,7 @@ from sparedof.errors import (
     ShapeError,
     check_finite,
 )
+from sparedof.latch_watch import LatchWatch
 from sparedof.log import Detection, Log, LogRecorder
 from sparedof.tasks.base import State, Task
 
@@ -411,6 +412,7 @@ class Simulation:
         pending = list(self.events)
         seen = {t.name: len(_detection_events(t)) for t in tasks}
         extras = [(t, _world_points_of(t)) for t in tasks]
+        watch = LatchWatch(tasks, _features_of)  # the truth's view, for the report only
         wall0 = time.perf_counter()
         stopped: str | None = None
         for k in range(steps):
@@ -441,6 +443,7 @@ class Simulation:
                     m["targets_world"] = world[1](t)
                 metrics[task.name] = m
             rec.record(t, q, cmd, metrics)
+            watch.observe(k, t, q)
             for task in tasks:
                 events = _detection_events(task)
                 if len(events) != seen[task.name]:
@@ -471,7 +474,7 @@ class Simulation:
         log.meta["wall_time_s"] = time.perf_counter() - wall0
         log.meta["steps"] = len(log)
         if len(log):
-            log.meta["final"] = _final_subspaces(tasks, log.q[-1])
+            log.meta["final"] = _final_subspaces(tasks, log.q[-1], watch.results())
         if stopped is not None:
             log.meta["stopped"] = stopped
         return log
@@ -568,8 +571,11 @@ def true_null_space(jacobian: np.ndarray, rtol: float = 1e-6) -> np.ndarray:
     return vt[rank:].T.copy() if rank < n else np.zeros((n, 0))
 
 
-def _final_subspaces(tasks: list[Any], q: np.ndarray) -> dict[str, Any]:
-    """Per adaptive task: detected null space at the end, and the truth (for reports only)."""
+def _final_subspaces(
+    tasks: list[Any], q: np.ndarray, watched: Mapping[str, Mapping[str, Any]]
+) -> dict[str, Any]:
+    """Per adaptive task: detected null space at the end, the truth, and the checks while
+    latched (``sparedof.latch_watch``), for reports only."""
     out: dict[str, Any] = {}
     for task in tasks:
         est = getattr(task, "estimator", None)
@@ -581,6 +587,7 @@ def _final_subspaces(tasks: list[Any], q: np.ndarray) -> dict[str, Any]:
         feats = _features_of(task)
         if feats is not None and hasattr(feats, "jacobian"):
             entry["true_null_space"] = true_null_space(feats.jacobian(q)).tolist()
+        entry.update(watched.get(task.name, {}))
         out[task.name] = entry
     return out
 
