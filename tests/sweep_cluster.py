@@ -58,6 +58,31 @@ def kill(proc: subprocess.Popen) -> None:
     proc.wait(10.0)
 
 
+def children(pid: int) -> set[int]:
+    """The direct children of process ``pid`` (from /proc)."""
+    out: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        with contextlib.suppress(OSError):
+            out |= {int(c) for c in (task / "children").read_text().split()}
+    return out
+
+
+def wait_gone(pids: set[int], timeout_s: float = 60.0) -> set[int]:
+    """Wait until none of ``pids`` runs (zombies count as gone); returns those left."""
+    deadline = time.monotonic() + timeout_s
+    left = set(pids)
+    while left and time.monotonic() < deadline:
+        for pid in list(left):
+            try:
+                state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+            except OSError:
+                state = "Z"
+            if state == "Z":
+                left.discard(pid)
+        time.sleep(0.1)
+    return left
+
+
 def scheduler(folder: Path, timeout_s: float = 60.0) -> tuple[subprocess.Popen, str]:
     """A ``dask scheduler`` on 127.0.0.1 (HTTP on 127.0.0.1 too); returns (proc, address)."""
     info = folder / "scheduler.json"

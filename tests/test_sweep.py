@@ -182,3 +182,22 @@ def test_engine_errors_are_typed(tmp_path: Path) -> None:
         )
     with pytest.raises(SweepEngineError, match="--workers"):
         run_sweep(PAPER, tmp_path / "b", scheduler="tcp://127.0.0.1:9", workers=2)
+
+
+def test_progress_line_counts_and_draws_only_when_asked() -> None:
+    import io
+
+    from sparedof.sweep.progress import SweepProgress
+
+    stream = io.StringIO()  # not a terminal: nothing unless forced
+    quiet = SweepProgress(5, skipped=2, stream=stream)
+    quiet.update(True)
+    quiet.close()
+    assert stream.getvalue() == ""
+    shown = SweepProgress(5, skipped=2, enabled=True, stream=stream)
+    shown.update(True)
+    shown.update(False)
+    shown.close()
+    last = stream.getvalue().rstrip("\n").split("\r")[-1]
+    assert last.startswith("sweep 4/5 done (2 resumed), 1 failed, ")
+    assert "runs/s" in last and "left" in last and stream.getvalue().endswith("\n")

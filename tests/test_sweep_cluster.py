@@ -110,23 +110,27 @@ def test_a_worker_killed_mid_sweep_loses_no_run(cluster: tuple[str, Path], tmp_p
 
 def test_a_sweep_killed_by_its_pid_resumes_to_the_same_table(tmp_path: Path) -> None:
     scenario = str(wrapper(tmp_path))
-    args = [scenario, "--grid", "noise_px=0,0.2", "--param", "hold_s=0.3", "--seeds", "0:5"]
+    args = [scenario, "--grid", "noise_px=0,0.2", "--param", "hold_s=0.3", "--seeds", "0:4"]
     args += ["--workers", "2", "--quiet"]
     whole = tmp_path / "whole"
     cut = tmp_path / "cut"
-    # the sweep (and the local cluster it started) killed at once, mid-way
+    # the sweep killed by its PID mid-way: its local cluster's processes end with it
     proc = _sweep_cli([*args, "--out", str(cut)], tmp_path, start_new_session=True)
     try:
         _wait_for_records(cut, 3, proc)
+        spawned = dc.children(proc.pid)
+        proc.kill()
+        proc.wait(10.0)
+        assert not dc.wait_gone(spawned), "the local cluster outlived its sweep"
     finally:
-        dc.kill(proc)
+        dc.stop(proc)  # its process group, in case
     done_before = len(_records(cut))
-    assert 3 <= done_before < 10 and not (cut / "sweep.csv").exists()
+    assert 3 <= done_before < 8 and not (cut / "sweep.csv").exists()
     for out in (cut, whole):
         proc = _sweep_cli([*args, "--out", str(out)], tmp_path)
         _, stderr = proc.communicate(timeout=TIMEOUT_S)
         assert proc.returncode == 0, stderr
     timing = ("point_wall_time_s", "wall_time_s")
     assert _table(cut, timing) == _table(whole, timing)
-    assert len(_table(whole)) == 10
+    assert len(_table(whole)) == 8
     assert {r["status"] for r in _records(cut)} == {"ok"}
