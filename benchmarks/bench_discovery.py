@@ -14,7 +14,7 @@ one local Dask cluster. Results (every run's record, the tables) go to
 ``out/bench/discovery/`` (emptied first, unless ``--resume``).
 
 Each run is classified from its summary; every angle comes from the simulator's
-truth (``sparedof.latch_watch``), never from the controller:
+truth (``sparedof.sim.latch_watch``), never from the controller:
 
 - **right**: at the end it holds exactly the true number of directions, and at
   every check while something was latched the latched span was within 5° of lying
@@ -133,6 +133,17 @@ def run(labels: Sequence[str], seeds: int, out: Path, resume: bool) -> list[dict
     return rows
 
 
+def tabulate(out: Path, labels: Sequence[str]) -> list[dict[str, Any]]:
+    """The rows of the records already under ``out`` (a benchmark cut short, or done)."""
+    import json
+
+    rows: list[dict[str, Any]] = []
+    for label in labels:
+        for path in sorted((out / label).glob("*/runs/*.json")):
+            rows.extend(_rows_of(label, json.loads(path.read_text())))
+    return rows
+
+
 def _rows_of(label: str, rec: Mapping[str, Any]) -> list[dict[str, Any]]:
     params = rec.get("parameters") or {}
     base = {
@@ -215,6 +226,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", default=str(ROOT / "out" / "bench" / "discovery"))
     ap.add_argument("--resume", action="store_true", help="keep the runs already in --out")
     ap.add_argument("--record", action="store_true", help="write the section of RESULTS.md")
+    ap.add_argument(
+        "--tabulate", action="store_true", help="run nothing: the tables of the records in --out"
+    )
     args = ap.parse_args(argv)
     table = robots()
     labels = [s for s in args.robots.split(",") if s] or (
@@ -225,7 +239,10 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"unknown robots {unknown}; known: {sorted(table)}")
     seeds = args.seeds or (3 if args.quick else 10)
     t0 = time.perf_counter()
-    rows = run(labels, seeds, Path(args.out), args.resume)
+    if args.tabulate:
+        rows = tabulate(Path(args.out), labels)
+    else:
+        rows = run(labels, seeds, Path(args.out), args.resume)
     order = {label: i for i, label in enumerate(labels)}
     rows.sort(key=lambda r: (order[r["robot"]], r["sensor"], r["seed"] or 0))
     wall = time.perf_counter() - t0

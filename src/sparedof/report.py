@@ -17,7 +17,7 @@ Per task (``summary["tasks"][name]``):
   true one from Pinocchio (None when nothing was detected; when the dimensions
   differ, how far the smaller one is from lying inside the larger: compare
   ``count`` with ``true_count``); from the truth's checks during the run, while
-  something was latched (``sparedof.latch_watch``): ``worst_latched_angle_deg``
+  something was latched (``sparedof.sim.latch_watch``): ``worst_latched_angle_deg``
   (largest angle of the latched span from inside the true null space at any check,
   90 when it held more directions than the truth; None if nothing was latched),
   ``latched_checks``, ``max_latched_count``, ``over_count`` and ``first_right_s``
@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.log import Log
+from sparedof.subspace import largest_angle_deg
 
 __all__ = [
     "format_table",
@@ -50,25 +51,12 @@ __all__ = [
 
 
 def principal_angle_deg(a: np.ndarray, b: np.ndarray) -> float | None:
-    """Largest principal angle between span(a) and span(b), degrees.
+    """Largest principal angle between span(a) and span(b), degrees in [0, 90].
 
-    Args:
-        a: (n, k) basis (orthonormalised here).
-        b: (n, l) basis.
-
-    Returns:
-        The angle in [0, 90]. When the dimensions differ it is the largest of the
-        min(k, l) principal angles: how far the smaller subspace is from lying inside
-        the larger one (0: contained). None if either is empty.
+    :func:`sparedof.subspace.largest_angle_deg`: with different dimensions, how far the
+    smaller span is from lying inside the larger (0: contained); None if either is empty.
     """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    if a.ndim != 2 or b.ndim != 2 or a.shape[1] == 0 or b.shape[1] == 0:
-        return None
-    qa, _ = np.linalg.qr(a)
-    qb, _ = np.linalg.qr(b)
-    s = np.linalg.svd(qa.T @ qb, compute_uv=False)
-    return float(np.degrees(np.arccos(np.clip(s.min(), -1.0, 1.0))))
+    return largest_angle_deg(a, b)
 
 
 def rms_after(t: np.ndarray, e: np.ndarray, after_s: float) -> float | None:
@@ -137,7 +125,7 @@ def _task_summary(log: Log, name: str, after_s: float) -> dict[str, Any]:
                 else (90.0 if count and truth_raw is not None else None)  # truth is {0}
             ),
         }
-        for key in _WATCHED:  # the truth's checks while latched (sparedof.latch_watch)
+        for key in _WATCHED:  # the truth's checks while latched (sparedof.sim.latch_watch)
             out["redundancy"][key] = (final or {}).get(key)
     return out
 
