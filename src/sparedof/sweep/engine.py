@@ -34,17 +34,21 @@ class SweepEngineError(SparedofError):
 
 
 def _local_cluster(workers: int, quiet: bool) -> Any:
+    import dask
     from distributed import LocalCluster
 
-    return LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address=None,
-        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
-        silence_logs=logging.CRITICAL if quiet else logging.ERROR,
-    )
+    # the statistical profiler samples every worker's stacks every 10 ms: a sweep of
+    # short CPU-bound runs does not need it (the nannies pass this config on)
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+            silence_logs=logging.CRITICAL if quiet else logging.ERROR,
+        )
 
 
 @contextlib.contextmanager
@@ -64,8 +68,9 @@ def cluster_client(
         timeout_s: how long to wait for the scheduler to answer, s.
 
     Raises:
-        SweepEngineError: ``distributed`` is missing, the scheduler does not answer
-            within ``timeout_s``, or ``workers`` is given with ``scheduler`` / < 1.
+        SweepEngineError: ``distributed`` is missing, the local cluster does not
+            start, the scheduler does not answer within ``timeout_s``, or ``workers`` is
+            given with ``scheduler`` / < 1.
     """
     try:
         from distributed import Client
@@ -93,7 +98,15 @@ def cluster_client(
     n = workers if workers is not None else (os.cpu_count() or 1)
     if n < 1:
         raise SweepEngineError(f"--workers must be >= 1, got {n}")
-    with _local_cluster(n, quiet) as cluster, Client(cluster) as client:
+    try:
+        cluster = _local_cluster(n, quiet)
+    except (RuntimeError, OSError, TimeoutError) as exc:
+        raise SweepEngineError(
+            f"the local Dask cluster of {n} worker processes did not start ({exc}); a "
+            "script that calls run_sweep must do so under if __name__ == '__main__': "
+            "(the workers are spawned processes that import the script)"
+        ) from exc
+    with cluster, Client(cluster) as client:
         yield client
 
 
