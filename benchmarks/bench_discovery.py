@@ -207,9 +207,8 @@ def per_robot_table(rows: Sequence[Mapping[str, Any]]) -> str:
         cells = [robot, "/".join(map(str, truth)) or "-"]
         for s in sensors:
             cell = [r for r in sel if r["sensor"] == s]
-            cells.append(
-                "/".join(str(sum(1 for r in cell if r["class"] == c)) for c in CLASSES[:4])
-            )
+            counts = "/".join(str(sum(1 for r in cell if r["class"] == c)) for c in CLASSES[:4])
+            cells.append(counts if cell else "-")
         cells += [
             _median([r.get("worst_deg") for r in sel], 1),
             _median([r.get("rms_px") for r in sel]),
@@ -246,9 +245,15 @@ def main(argv: list[str] | None = None) -> None:
     order = {label: i for i, label in enumerate(labels)}
     rows.sort(key=lambda r: (order[r["robot"]], r["sensor"], r["seed"] or 0))
     wall = time.perf_counter() - t0
+    present = len({r["robot"] for r in rows})
+    how = (
+        f"tabulated from the records in {args.out}"
+        if args.tabulate
+        else f"{wall:.0f} s wall on {os.cpu_count()} workers"
+    )
     text = (
-        f"{len(labels)} robots x {len(SENSORS)} sensors x {seeds} seeds = {len(rows)} runs of "
-        f"{DURATION_S:g} s simulated, {wall:.0f} s wall on {os.cpu_count()} workers.\n\n"
+        f"{present} robots x {len(SENSORS)} sensors x {seeds} seeds = {len(rows)} runs of "
+        f"{DURATION_S:g} s simulated, {how}.\n\n"
         "Per sensor, over every robot and seed (detection: first check with the true count "
         "within 5°, median over the right runs):\n\n"
         + per_sensor_table(rows)
