@@ -269,7 +269,8 @@ def main(argv: list[str] | None = None) -> None:
         notes = (__doc__ or "").split("Each run is classified", 1)[0].split("\n\n", 1)[-1]
         bench = Bench("discovery", "Discovery: right / wrong / none on robots nobody tuned for")
         bench.notes = notes.strip() + "\n\n" + text
-        bench.add("whole benchmark (wall)", wall, note=f"{len(rows)} runs")
+        if not args.tabulate:
+            bench.add("whole benchmark (wall)", wall, note=f"{len(rows)} runs")
         bench.write()
 
 
