@@ -2,7 +2,7 @@
 
     python -m benchmarks.bench_discovery              # full: 20 robots x 5 sensors x 10 seeds
     python -m benchmarks.bench_discovery --quick      # 4 robots x 5 sensors x 3 seeds
-    python -m benchmarks.bench_discovery --record     # also write the RESULTS.md section
+    python -m benchmarks.bench_discovery --record     # the tracked benchmarks/RESULTS.md
 
 Robots: the example-robot-data arms (``sparedof.Robot.available()`` with at least 3
 joints, the paper arm apart), robots/chains/, robots/prismatic5/, robots/zoo/
@@ -10,8 +10,10 @@ joints, the paper arm apart), robots/chains/, robots/prismatic5/, robots/zoo/
 ``tasks/paper_4dof.py``. Sensors: noise 0, 0.1, 0.3, 0.5 px and a 1 px grid. Each
 run lasts 30 s of simulated time (the swap-in's identification phase included),
 with the scenario's own defaults, and runs through ``sparedof.sweep.run_sweep`` on
-one local Dask cluster. Results (every run's record, the tables) go to
-``out/bench/discovery/`` (emptied first, unless ``--resume``).
+one local Dask cluster. Every run's record goes to ``out/bench/discovery/`` (or
+``$SPAREDOF_BENCH_OUT/discovery``; emptied first, unless ``--resume``), the tables to
+the bench's RESULTS.md section (``out/bench/RESULTS.md``; with ``--record`` the
+tracked ``benchmarks/RESULTS.md``).
 
 Each run is classified from its summary; every angle comes from the simulator's
 truth (``sparedof.sim.latch_watch``), never from the controller:
@@ -222,13 +224,19 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--quick", action="store_true", help=f"robots {QUICK}, 3 seeds")
     ap.add_argument("--seeds", type=int, default=None, help="seeds per cell (default 10; quick 3)")
     ap.add_argument("--robots", default="", help="comma-separated robot labels (default: all)")
-    ap.add_argument("--out", default=str(ROOT / "out" / "bench" / "discovery"))
+    ap.add_argument("--out", default=None, help="the runs' folder (default: out/bench/discovery)")
     ap.add_argument("--resume", action="store_true", help="keep the runs already in --out")
-    ap.add_argument("--record", action="store_true", help="write the section of RESULTS.md")
+    ap.add_argument("--record", action="store_true", help="write benchmarks/RESULTS.md")
     ap.add_argument(
         "--tabulate", action="store_true", help="run nothing: the tables of the records in --out"
     )
     args = ap.parse_args(argv)
+    from benchmarks.harness import Bench, quick, results_path
+
+    if args.record:
+        os.environ["SPAREDOF_BENCH_RECORD"] = "1"
+    args.quick = args.quick or quick()
+    args.out = args.out or str(results_path().parent / "discovery")
     table = robots()
     labels = [s for s in args.robots.split(",") if s] or (
         list(QUICK) if args.quick else list(table)
@@ -263,15 +271,12 @@ def main(argv: list[str] | None = None) -> None:
         + "\n"
     )
     print(text)
-    if args.record:
-        from benchmarks.harness import Bench
-
-        notes = (__doc__ or "").split("Each run is classified", 1)[0].split("\n\n", 1)[-1]
-        bench = Bench("discovery", "Discovery: right / wrong / none on robots nobody tuned for")
-        bench.notes = notes.strip() + "\n\n" + text
-        if not args.tabulate:
-            bench.add("whole benchmark (wall)", wall, note=f"{len(rows)} runs")
-        bench.write()
+    notes = (__doc__ or "").split("Each run is classified", 1)[0].split("\n\n", 1)[-1]
+    bench = Bench("discovery", "Discovery: right / wrong / none on robots nobody tuned for")
+    bench.notes = notes.strip() + "\n\n" + text
+    if not args.tabulate:
+        bench.add("whole benchmark (wall)", wall, note=f"{len(rows)} runs")
+    print(f"wrote {bench.write()}")
 
 
 if __name__ == "__main__":

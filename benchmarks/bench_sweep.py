@@ -1,6 +1,8 @@
 """Sweep throughput: 40 short runs on a local Dask cluster against one process.
 
-    python -m benchmarks.bench_sweep [--runs 40] [--rounds 3] [--record]
+    python -m benchmarks.bench_sweep [--runs 40] [--rounds 3] [--quick] [--record]
+
+(``--quick``: 8 runs, 1 round, a smoke run; ``--record``: the tracked RESULTS.md.)
 
 The runs: case 2 of ``tasks/paper_4dof.py``, 10 s simulated, noise 0.1 px, seeds
 0..39 (each run a different noise draw). Per round, in one process:
@@ -27,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.harness import Bench
+from benchmarks.harness import Bench, quick
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "tasks" / "paper_4dof.py"
@@ -63,10 +65,16 @@ def _swept(client: object, runs: int) -> tuple[float, float]:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=40)
-    ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--record", action="store_true", help="write the section of RESULTS.md")
+    ap.add_argument("--runs", type=int, default=None, help="runs per sweep (default 40)")
+    ap.add_argument("--rounds", type=int, default=None, help="rounds (default 3)")
+    ap.add_argument("--quick", action="store_true", help="8 runs, 1 round (a smoke run)")
+    ap.add_argument("--record", action="store_true", help="write benchmarks/RESULTS.md")
     args = ap.parse_args(argv)
+    if args.record:
+        os.environ["SPAREDOF_BENCH_RECORD"] = "1"
+    short = args.quick or quick()
+    args.runs = args.runs or (8 if short else 40)
+    args.rounds = args.rounds or (1 if short else 3)
     from distributed import Client
 
     from sparedof.sweep.engine import cluster_client
@@ -110,7 +118,11 @@ def main(argv: list[str] | None = None) -> None:
     )
     bench = Bench("sweep", "Sweeps: throughput of the Dask engine", notes)
     bench.add(
-        f"{args.runs} runs, one process", statistics.median(seq), min(seq), max(seq), group="40"
+        f"{args.runs} runs, one process",
+        statistics.median(seq),
+        min(seq),
+        max(seq),
+        group=str(args.runs),
     )
     bench.rows[-1].baseline_s = bench.rows[-1].median_s
     bench.add(
@@ -118,15 +130,14 @@ def main(argv: list[str] | None = None) -> None:
         statistics.median(par),
         min(par),
         max(par),
-        group="40",
+        group=str(args.runs),
         note=f"paired ratio {ratio:.2f}",
     )
     bench.rows[-1].baseline_s = statistics.median(seq)
     bench.add("cluster start (once per sweep)", start_s, group="engine")
     bench.add("per-run engine overhead", statistics.median(overhead), group="engine")
     print(notes)
-    if args.record:
-        bench.write()
+    print(f"wrote {bench.write()}")
 
 
 if __name__ == "__main__":

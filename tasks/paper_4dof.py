@@ -10,24 +10,20 @@ Two runs, as in the paper's §3.2:
   finds one redundant direction and spares it, and the posture drives θ₃ to −π/3
   while the image error stays as small as in case 1.
 
-Setup (paper §3.1 and ERRATA.md): ρ = 0.8, P(0) = I, Ĵ(0) = 100·[I; I], two points
-on the hand seen by two cameras (8 features), the points moving on a circle of
-0.1 m diameter, 5 s a turn, 10 turns; K = 10 1/s, damping 20 px/rad, posture
-gain 1 1/s; sampling period 33 ms (video rate) by default.
+Setup (paper §3.1; the arm and cameras: robots/arm4dof/README.md): ρ = 0.8,
+P(0) = I, Ĵ(0) = 100·[I; I], two points on the hand seen by two cameras (8
+features), the points moving on a circle of 0.1 m diameter, 5 s a turn, 10 turns;
+K = 10 1/s, damping 20 px/rad, posture gain 1 1/s; sampling period 33 ms (video
+rate) by default.
 
 Two choices the paper leaves open, measured on this rig (see docs/summary.md):
 
 - ``gap = 0.02``: the gap detector's threshold (also the library's default).
-  σ₃/σ₂ of the true feature Jacobian is only 0.05–0.07 here, so ERRATA's 0.05
-  latches a second, false direction.
+  σ₃/σ₂ of the true feature Jacobian is only 0.05–0.07 here, so 0.05 latches a
+  second, false direction.
 - ``probe = 0.05`` rad/s: a ±probe/K excitation of the posture on alternate control
-  steps (``sparedof.tasks.AlternatingDither``). The true null direction turns by
-  about 45° while θ₃ goes from +π/6 to −π/3. In closed loop the servo cancels the
-  image effect of the motion along the detected direction N, so without excitation
-  the estimator never sees J·N grow and N ends ≈ 23° from the truth. A sign flip
-  every step is too fast for the servo to cancel, so the estimator keeps seeing J·N;
-  its image cost is |J n|·probe·Δt, which vanishes as N becomes right (measured:
-  none). ``--param probe=0`` turns it off.
+  steps (``sparedof.tasks.AlternatingDither``; why, and what it costs:
+  docs/notes/excitation.md). ``--param probe=0`` turns it off.
 
     sparedof run tasks/paper_4dof.py --param case=2 --param detector=pivot --param dt=0.01
     sparedof run tasks/paper_4dof.py --param fault_joint=joint2 --param fault_at=15
@@ -39,49 +35,43 @@ the plant ignores its command, and the estimator has to notice by itself.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sparedof.scenario import JointGoal, Run, Scenario
+from sparedof.scenario import JointGoal, Param, Run, Scenario
 
 DESCRIPTION = (
     "Hosoda & Asada's 4-DoF arm tracking a circle with two cameras: case 1 without "
     "redundancy detection, case 2 with it and the posture task Q = (θ3 + π/3)²."
 )
 
-PARAMETERS: dict[str, Any] = {
-    "case": "both",  # "1", "2" or "both"
-    "dt": 0.033,  # s, control and camera period
-    "duration": 50.0,  # s, 10 turns of 5 s
-    "detector": "gap",  # redundancy detector of case 2
-    "covariance": "ud",  # "ud" (Bierman) or "plain" (eq. 5)
-    "rho": 0.8,  # forgetting factor
-    "gain": 10.0,  # 1/s, servo gain K
-    "damping": 20.0,  # px/rad, damped least squares of the servo level
-    "posture_gain": 1.0,  # 1/s
-    "gap": 0.02,  # gap detector: latch when sigma_{r+1} / sigma_r < gap
-    "probe": 0.05,  # rad/s, alternating excitation of the posture (0: none)
-    "theta3_goal": -math.pi / 3,  # rad
-    "solver": "pinv",  # stack resolution
-    "limits": False,  # add joint-limit avoidance (not in the paper)
-    "noise_px": 0.0,  # px, camera noise (std)
-    "quantize_px": 0.0,  # px, pixel grid (0: none)
-    "seed": 0,
-    "fault_joint": "",  # a joint to fail during the run ("": none), e.g. joint4
-    "fault_at": 25.0,  # s
-    "fault_mode": "lock",  # "lock" (braked) or "free" (unpowered, at rest)
-}
+JOINTS = ("joint1", "joint2", "joint3", "joint4")
 
-CHOICES = {
-    "case": ("1", "2", "both"),
-    "detector": ("gap", "pivot"),
-    "covariance": ("ud", "plain"),
-    "solver": ("pinv", "qp"),
-    "fault_joint": ("", "joint1", "joint2", "joint3", "joint4"),
-    "fault_mode": ("lock", "free"),
-}
+PARAMETERS: dict[str, Any] = {
+    "case": Param("both", "", "1: no detection, 2: with it + posture", choices=("1", "2", "both")),
+    "dt": Param(0.033, "s", "control and camera period", low=1e-4, high=1.0),
+    "duration": Param(50.0, "s", "simulated time (10 turns of 5 s)", low=0.0),
+    "detector": Param("gap", "", "redundancy detector of case 2", choices=("gap", "pivot")),
+    "covariance": Param("ud", "", "ud (Bierman) or plain (eq. 5)", choices=("ud", "plain")),
+    "rho": Param(0.8, "", "forgetting factor of the estimator", low=0.0, high=1.0),
+    "gain": Param(10.0, "1/s", "servo gain K", low=0.0),
+    "damping": Param(20.0, "px/rad", "damped least squares of the servo level", low=0.0),
+    "posture_gain": Param(1.0, "1/s", "gain of the posture task Q = (θ3 - goal)²", low=0.0),
+    "gap": Param(0.02, "", "gap detector: latch when σ_{r+1} / σ_r < gap", low=0.0, high=1.0),
+    "probe": Param(0.05, "rad/s", "alternating excitation of the posture (0: none)", low=0.0),
+    "theta3_goal": Param(-math.pi / 3, "rad", "the posture task's goal for θ3"),
+    "solver": Param("pinv", "", "stack resolution", choices=("pinv", "qp")),
+    "limits": Param(False, "", "add joint-limit avoidance (not in the paper)"),
+    "noise_px": Param(0.0, "px", "camera noise, standard deviation", low=0.0),
+    "quantize_px": Param(0.0, "px", "pixel grid of the camera (0: none)", low=0.0),
+    "seed": Param(0, "", "seed of the camera noise"),
+    "fault_joint": Param("", "", "a joint that fails (empty: none)", choices=("", *JOINTS)),
+    "fault_at": Param(25.0, "s", "when the joint fails", low=0.0),
+    "fault_mode": Param("lock", "", "lock: braked, free: unpowered", choices=("lock", "free")),
+}  # fmt: skip
 
 SERVO = "servo"
 POSTURE = "posture"
@@ -169,8 +159,8 @@ def build(params: dict[str, Any]) -> Scenario:
     return Scenario(runs=runs, name="paper_4dof")
 
 
-def figures(logs: dict[str, Any], out: Path) -> list[Path]:
-    """fig2.png, fig3.png and detection.png (the paper's figures and the detector's view)."""
+def figures(logs: dict[str, Any], out: Path, formats: Sequence[str] = ("png",)) -> list[Path]:
+    """fig2, fig3 and detection, once per format (the paper's figures, the detector's view)."""
     from sparedof.plots.paper import paper_figures
 
-    return paper_figures(logs, out)
+    return paper_figures(logs, out, formats=formats)

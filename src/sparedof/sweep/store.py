@@ -14,10 +14,9 @@ A record's ``status`` is ``ok`` (it ran), ``failed`` (the scenario raised: its
 died on every attempt, or the sweep was cut before it ran). ``ok`` and ``failed``
 records are complete: a re-run of the sweep skips them; ``lost`` ones run again.
 
-Atomic: each file is written to a temporary file in the same folder, flushed, then
-renamed over its name, so a sweep killed at any moment leaves whole records only.
-(``sparedof.atomic`` was not on main when this was written; this is its minimal
-local form, to be replaced by it.)
+Atomic: every file goes through ``sparedof.atomic`` (a temporary file in the same
+folder, flushed, renamed over the name), so a sweep killed at any moment leaves
+whole records only.
 """
 
 from __future__ import annotations
@@ -25,7 +24,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -56,20 +54,14 @@ def to_json(data: Any) -> str:
 
 
 def write_atomic(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a flushed temporary file and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    """Write ``data`` to ``path`` atomically (``sparedof.atomic.write_bytes``).
+
+    Raises:
+        OutputError: the file cannot be written (full disk, permissions ...).
+    """
+    from sparedof.atomic import write_bytes
+
+    return write_bytes(path, data)
 
 
 class SweepStore:

@@ -38,13 +38,17 @@ LINE_PATH = "path"
 FEATURE_COLORS = (0x1F77B4, 0x2CA02C, 0x17BECF, 0x9467BD, 0x3F51B5, 0x00897B)
 TARGET_COLORS = (0xD62728, 0xE377C2, 0xFF7F0E, 0x8C564B, 0xC2185B, 0xBCBD22)
 GHOST_COLORS = (0x00B8D4, 0xAA00FF, 0x64DD17)
-FRUSTUM_COLOR = 0x202020
+FRUSTUM_COLOR = 0x606060
 PATH_COLOR = 0x404040
 
 GHOST_ANGLE = 0.35
 """Largest joint displacement of a ghost along a redundant direction, rad (or m)."""
 
 MAX_GHOST_DIRECTIONS = len(GHOST_COLORS)
+
+GHOST_OPACITY = (0.2, 0.1)
+"""Opacity of the ghost displaced by +GHOST_ANGLE and of the one by -GHOST_ANGLE: faint,
+so the robot shows through them."""
 
 #: Pinocchio geometry files bigger than this (bytes, summed) are drawn from the
 #: collision model in standalone pages ("auto"), to keep the page a few MB.
@@ -69,6 +73,7 @@ class RobotGeometry:
     to_pinocchio: Callable[[np.ndarray], np.ndarray]
     nv: int
     _data: Any = field(default=None, repr=False)
+    _moving: list[tuple[int, str]] | None = field(default=None, repr=False)
 
     @classmethod
     def of(cls, robot: Any, geometry: str = "visual") -> RobotGeometry:
@@ -123,9 +128,11 @@ class RobotGeometry:
 
         if self._data is None:
             self._data = self.model.createData()
+            self._moving = [(j, str(self.model.names[j])) for j in self.moving_joints()]
         q_pin = self.to_pinocchio(np.asarray(q, dtype=float))
         pin.forwardKinematics(self.model, self._data, q_pin)
-        return [(self.model.names[j], self._data.oMi[j].homogeneous) for j in self.moving_joints()]
+        oMi = self._data.oMi
+        return [(name, oMi[j].homogeneous) for j, name in self._moving or ()]
 
     def object_offsets(self) -> list[tuple[str, str, np.ndarray]]:
         """Each geometry object's fixed placement in its joint's frame, scale folded in.
@@ -262,7 +269,7 @@ def draw_ghosts(vis: Any, robot: RobotGeometry) -> list[str]:
         rgb = [((GHOST_COLORS[d] >> s) & 0xFF) / 255 for s in (16, 8, 0)]
         for sign in "+-":
             p = ghost_path(d, sign)
-            opacity = 0.3 if sign == "+" else 0.18
+            opacity = GHOST_OPACITY[0] if sign == "+" else GHOST_OPACITY[1]
             draw_robot(vis, robot, p, color=rgb, opacity=opacity, moving_only=True)
             vis[p].set_property("visible", False)
             paths.append(p)
@@ -539,15 +546,41 @@ def style(vis: Any, eye: np.ndarray, target: np.ndarray) -> None:
     set_view(vis, eye, target)
 
 
-def default_view(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """An (eye, target) pair that frames ``points`` (M, 3) from the front-left, above."""
+def default_view(
+    points: np.ndarray, avoid: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """An (eye, target) pair that frames ``points`` (M, 3) from above, front-left if clear.
+
+    Args:
+        points: what the view must hold (joint origins, path points), m.
+        avoid: (A, 3) points that must not stand between the eye and the centre (the
+            cameras' frustums would hide the robot), m. The view turns about the
+            vertical, by 45° steps, to the azimuth that keeps them farthest from the
+            line of sight; the front-left view is kept when they are 35° or more off it.
+    """
     # joint origins and path points: pad for the links' and meshes' thickness
     lo, hi = points.min(axis=0) - 0.12, points.max(axis=0) + 0.12
     centre = (lo + hi) / 2
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.3)
-    direction = np.array([0.9, -1.0, 0.5])
-    direction /= np.linalg.norm(direction)
-    return centre + 3.0 * radius * direction, centre
+    base = np.arctan2(-1.0, 0.9)  # the front-left azimuth
+
+    def direction(azimuth: float) -> np.ndarray:
+        d = np.array([np.cos(azimuth), np.sin(azimuth), 0.5 / np.hypot(0.9, 1.0)])
+        return d / np.linalg.norm(d)
+
+    best = direction(base)
+    if avoid is not None and len(avoid):
+        rel = np.asarray(avoid, dtype=float).reshape(-1, 3) - centre
+        rel = rel[np.linalg.norm(rel, axis=1) > 1e-9]
+        rel /= np.linalg.norm(rel, axis=1, keepdims=True)
+
+        def clearance(d: np.ndarray) -> float:  # smallest angle to an avoided point, deg
+            return float(np.degrees(np.arccos(np.clip(rel @ d, -1.0, 1.0))).min())
+
+        if len(rel) and clearance(best) < 35.0:
+            options = [direction(base + k * np.pi / 4) for k in range(8)]
+            best = max(options, key=clearance)
+    return centre + 3.0 * radius * best, centre
 
 
 # ------------------------------------------------------- recording, offline
@@ -629,6 +662,7 @@ def standalone_html(
     data: dict[str, Any] | None = None,
     script: str = "",
     overlay: str = "",
+    style: str = "",
 ) -> str:
     """A page that replays meshcat ``commands`` offline (meshcat's viewer JS inlined).
 
@@ -642,6 +676,7 @@ def standalone_html(
             ``<script type="application/json" id="...">``.
         script: more JavaScript to run once the scene is loaded (``viewer`` is defined).
         overlay: HTML drawn over the 3-D view (a legend, a picture), trusted.
+        style: more CSS for the page, trusted.
     """
     import base64
     import html
@@ -664,7 +699,8 @@ def standalone_html(
         '<!DOCTYPE html>\n<html>\n<head><meta charset="utf-8">\n'
         f'<meta http-equiv="Content-Security-Policy" content="{OFFLINE_CSP}">\n'
         f"<title>{html.escape(title)}</title>\n"
-        "<style>body{margin:0}#meshcat-pane{width:100vw;height:100vh;overflow:hidden}</style>"
+        "<style>body{margin:0}#meshcat-pane{width:100vw;height:100vh;overflow:hidden}"
+        f"{style}</style>"
         '\n</head>\n<body>\n<div id="meshcat-pane"></div>\n'
         f"{overlay}{blocks}"
         f"<script>\n{viewer_js}\n</script>\n"
