@@ -70,6 +70,7 @@ PARAMETERS: dict[str, Any] = {
     "diameter": Param(0.05, "m", "the target circle", low=0.0),
     "period": Param(5.0, "s", "time per turn of the circle", low=1e-3),
     "noise_px": Param(0.0, "px", "camera noise, standard deviation", low=0.0),
+    "quantize_px": Param(0.0, "px", "pixel grid of the camera (0: none)", low=0.0),
     "seed": Param(0, "", "seed of the camera noise"),
 }  # fmt: skip
 
@@ -237,7 +238,12 @@ def build(params: dict[str, Any]) -> Scenario:
     )
     target = ImageTarget(cams, [p0], path)
     servo = AdaptiveVisualServo(
-        FeatureSensor(features, noise_px=params["noise_px"], seed=params["seed"]),
+        FeatureSensor(
+            features,
+            noise_px=params["noise_px"],
+            quantize_px=params["quantize_px"] or None,
+            seed=params["seed"],
+        ),
         target,
         estimator,
         gain=params["gain"],

@@ -39,6 +39,7 @@ from sparedof.errors import (
 )
 from sparedof.log import Detection, Log, LogRecorder
 from sparedof.sim.events import Event, JointFault, Schedule, describe, pop_due
+from sparedof.sim.latch_watch import LatchWatch
 from sparedof.sim.plant import Plant
 from sparedof.sim.progress import Progress
 from sparedof.sim.truth import TaskTruth, cameras_of, check_truth, final_subspaces
@@ -191,6 +192,7 @@ class Simulation:
         plant = Plant(self.q0, np.asarray(getattr(self.robot, "v_max", np.full(self.n, np.inf))))
         queue = self._schedule.pending()
         seen = {t.name: len(t.detections) for t in tasks}
+        watch = LatchWatch(tasks, self.truth)  # the truth's view while latched, reports only
         wall0 = time.perf_counter()
         stopped: str | None = None
         for k in range(steps):
@@ -206,6 +208,7 @@ class Simulation:
             metrics = self._metrics(tasks, plant.q, t) if rec.next_kept else None
             rec.record(t, plant.q, cmd, metrics)
             _record_detections(rec, tasks, seen, k, t)
+            watch.observe(k, State(t, plant.q))
             plant.move(cmd, dt)
             if live is not None and k % live_every == 0:
                 self._show(live, plant.q, t)
@@ -215,7 +218,7 @@ class Simulation:
                     time.sleep(ahead)
             bar.update(k + 1)
         bar.close()
-        return self._finish(rec, tasks, wall0, stopped)
+        return self._finish(rec, tasks, wall0, stopped, watch)
 
     # ------------------------------------------------------------------ one step
     def _apply(self, due: list[Event], plant: Plant) -> None:
@@ -242,7 +245,12 @@ class Simulation:
         return out
 
     def _finish(
-        self, rec: LogRecorder, tasks: list[Task], wall0: float, stopped: str | None
+        self,
+        rec: LogRecorder,
+        tasks: list[Task],
+        wall0: float,
+        stopped: str | None,
+        watch: LatchWatch,
     ) -> Log:
         log = rec.finish()
         log.meta["wall_time_s"] = time.perf_counter() - wall0
@@ -250,6 +258,8 @@ class Simulation:
         if len(log):
             last = State(float(log.t[-1]), log.q[-1])
             log.meta["final"] = final_subspaces(tasks, self.truth, last)
+            for name, checks in watch.results().items():
+                log.meta["final"].setdefault(name, {}).update(checks)
         if stopped is not None:
             log.meta["stopped"] = stopped
         return log
