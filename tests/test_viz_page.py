@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import subprocess
 import urllib.request
 from pathlib import Path
 
@@ -163,3 +164,33 @@ def test_served_page_is_the_written_page(tmp_path: Path) -> None:
     )
     assert strip.sub("", served) == strip.sub("", written)
     assert served.count('"') == written.count('"')
+
+
+def test_run_viz_keeps_the_live_view_open_until_ctrl_c() -> None:
+    import signal
+    import sys
+
+    from sparedof.scenario import find_task_file
+
+    cmd = [sys.executable, "-m", "sparedof.cli", "run", str(find_task_file("paper_4dof.py"))]
+    cmd += ["--param", "case=2", "--param", "duration=0.3", "--viz"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        line = ""
+        while "stays open" not in line:  # the run is over, the view is held
+            line = proc.stdout.readline()
+            assert line or proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+        url = re.search(r"(http://127\.0\.0\.1:\d+/static/)", line)
+        assert url and "Ctrl-C" in line, line
+        with urllib.request.urlopen(url.group(1), timeout=10) as response:
+            assert response.status == 200  # still served after the run
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+        assert proc.returncode == 0 and "redundancy found at (s)" in out  # the table follows
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    with pytest.raises(OSError):
+        urllib.request.urlopen(url.group(1), timeout=2)
