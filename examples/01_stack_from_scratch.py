@@ -45,7 +45,7 @@ log = sd.Simulation(robot, stack, dt=0.033, q0=q0).run(duration, progress=False)
 for d in log.detections:
     print(f"{d.task}: {d.kind} {d.directions.shape[1]} direction(s) at t = {d.t:.2f} s")
     if d.kind == "detect":
-        print("   direction:", np.round(d.directions[:, 0], 3))
+        print("   direction (unit vector in joint space):", np.round(d.directions[:, 0], 3))
 # the servo lags the moving target (it starts on the features: no error at t = 0)
 err = log.tasks["servo"]["error"]  # (steps, 8): 2 cameras x 2 points x (u, v), px
 lag = np.sqrt(np.mean(err[log.t >= 1.0] ** 2))

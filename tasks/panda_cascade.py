@@ -451,7 +451,7 @@ def format_report(name: str, rep: dict[str, Any]) -> str:
         rms = lv["rms_error"]
         unit = ERROR_UNITS.get(lv["name"], "")
         lines.append(
-            f"  {lv['name']:8s} given {lv['given']}, spares {lv['count']} (truth "
+            f"  {lv['name']:8s} given {lv['given']} free directions, spares {lv['count']} (truth "
             f"{lv['true_count']}), found at {'-' if t is None else f'{t:.2f} s'}, "
             f"releases {lv['releases']}, angle {'-' if a is None else f'{a:.2f}°'}, "
             f"RMS error {'-' if rms is None else f'{rms:.3g} {unit}'.rstrip()}"
