@@ -6,8 +6,9 @@
 
 The block sits between ``<!-- paper-table -->`` and ``<!-- /paper-table -->`` in
 README.md: the table the command prints and its last line (the total wall time the
-user sees, and the simulations' share of it). With ``--check`` the wall-time lines
-are not compared (they vary from run to run and with the machine's load).
+user sees, and the simulations' share of it), and the machine's cores and load
+average while it ran. With ``--check`` the wall-time and machine lines are not
+compared (they vary from run to run and with the machine's load).
 """
 
 from __future__ import annotations
@@ -38,9 +39,13 @@ def paper_output(figures: Path | None = None) -> str:
         ).stdout
         for name in ("fig2.png", "fig3.png") if figures is not None else ():
             shutil.copy(Path(out) / name, figures / name)
+    import os
+
     lines = text.splitlines()
     start = next(i for i, line in enumerate(lines) if line.strip().startswith("case1"))
     table = [line for line in lines[start:] if not line.startswith("wrote ")]
+    load = os.getloadavg()[0]
+    table.append(f"(machine: {os.cpu_count()} cores, load average {load:.1f} during the run)")
     return "\n".join(table).rstrip() + "\n"
 
 
@@ -49,7 +54,8 @@ def block(output: str) -> str:
 
 
 def _timeless(text: str) -> str:
-    return "\n".join(line for line in text.splitlines() if "wall time" not in line)
+    skip = ("wall time", "(machine: ")
+    return "\n".join(line for line in text.splitlines() if not any(k in line for k in skip))
 
 
 def main(argv: list[str]) -> int:
