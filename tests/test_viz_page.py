@@ -114,6 +114,9 @@ def test_slider_moves_the_robot_the_time_and_the_image_planes(
     assert moved.mean() > 0.003, moved.mean()
     cyan_late, cyan_early = cyan(late[view]).sum(), cyan(early[view]).sum()
     assert cyan_late > 300 and cyan_late > 5 * max(cyan_early, 1), (cyan_late, cyan_early)
+    # one player: meshcat's own animation controls are hidden
+    hidden = r'<li class="folder" style="display: none;"><div class="dg"><ul>'
+    assert re.search(hidden + r'<li class="title">Animations', dom20)
     # the inset is drawn (not blank) and the bar is there
     inset = late[520:740, 750:1270]
     assert len(np.unique(inset.reshape(-1, 3) // 16, axis=0)) > 20

@@ -23,6 +23,11 @@
   // meshcat's own animator stays paused: this player sets the time of its actions
   animator.play();
   animator.pause();
+  // ... and its own controls for it (Open Controls, Animations) are hidden: one player
+  for (const title of document.querySelectorAll(".dg li.title")) {
+    const folder = title.closest("li.folder");
+    if (title.textContent === "Animations" && folder) folder.style.display = "none";
+  }
   slider.max = duration.toFixed(3);
 
   function describe(e) {
