@@ -269,7 +269,9 @@ class Bench:
 
 
 def _machine() -> str:
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return (
         f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-        f"{platform.python_version()}, {time.strftime('%Y-%m-%d')}."
+        f"{platform.python_version()}, {time.strftime('%Y-%m-%d')}, load average "
+        f"{load:.1f} when written."
     )
