@@ -1,7 +1,7 @@
 """The paper's experiment: the two 50 s simulations and the whole ``sparedof paper``.
 
     python -m benchmarks.bench_paper            # from the repo root (about 40 s)
-    python -m benchmarks.bench_paper --quick    # one repeat, the command once (about 10 s)
+    python -m benchmarks.bench_paper --quick    # once each, no warm-up (about 8 s)
 
 Rows: each case's simulation (building excluded) and both in a row; the output
 phases of the command in this process (the three figures, the playback page); the
@@ -85,7 +85,8 @@ def _outputs(bench: Bench, repeat: int) -> None:
             write_html(logs["case2"], Path(out) / "playback.html")
             return time.perf_counter() - t0
 
-        figures(), page()  # warm up: imports, fonts, meshes
+        if not quick():
+            figures(), page()  # warm up: imports, fonts, meshes
         bench.add("fig2, fig3, detection (PNG)", *_timed(figures, repeat), group="outputs")
         bench.add("playback.html (case 2)", *_timed(page, repeat), group="outputs")
 
@@ -104,7 +105,8 @@ def main() -> None:
             "summary.json (target ≤ 3×)."
         ),
     )
-    _run_case("1")  # warm up imports and caches
+    if not quick():
+        _run_case("1")  # warm up imports and caches
     for case, baseline in (("1", True), ("2", False)):
         med, q1, q3 = _timed(lambda case=case: _run_case(case), repeat)
         note = f"{med / steps * 1e6:.0f} µs/step"

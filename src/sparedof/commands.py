@@ -304,7 +304,7 @@ def _repo_root() -> Path:
 BENCH_ABOUT_S = {
     "estimator": (220, 60),
     "noise": (70, 70),
-    "paper": (40, 12),
+    "paper": (40, 8),
     "scaling": (60, 25),
     "stack": (120, 40),
 }
