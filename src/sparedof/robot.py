@@ -21,6 +21,7 @@ Robots by name (:meth:`Robot.load`) come from two places:
 from __future__ import annotations
 
 import math
+import os
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -154,6 +155,87 @@ def _joint_kind(shortname: str, nq: int, nv: int) -> str | None:
     return None
 
 
+def _joint_kinds(model: pin.Model) -> list[str]:
+    """ "revolute" | "continuous" | "prismatic" per joint of ``model`` (universe excluded).
+
+    Raises:
+        UnsupportedJointError: a joint that is not 1-DoF (names every such joint).
+    """
+    kinds: list[str] = []
+    bad: list[str] = []
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        kind = _joint_kind(joint.shortname(), joint.nq, joint.nv)
+        if kind is None:
+            bad.append(f"{model.names[jid]!r} ({joint.shortname()})")
+        kinds.append(kind or "")
+    if bad:
+        raise UnsupportedJointError(
+            f"sparedof supports 1-DoF joints only (revolute, continuous, prismatic); "
+            f"unsupported: {', '.join(bad)}. Lock them with locked_joints=..."
+        )
+    return kinds
+
+
+def _limits(
+    model: pin.Model, kinds: list[str], idx_q: list[int], idx_v: list[int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q_min, q_max, v_max) per joint, rad | m and rad/s | m/s; ±inf where there is none.
+
+    Continuous joints have no position limits; URDF parsers fill missing limits with
+    huge numbers (beyond 1e10), which count as none.
+    """
+    n = len(kinds)
+    q_min, q_max, v_max = np.full(n, -np.inf), np.full(n, np.inf), np.full(n, np.inf)
+    lo, hi = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    vel = np.asarray(model.velocityLimit)
+    for i, kind in enumerate(kinds):
+        iq, iv = idx_q[i], idx_v[i]
+        if kind != "continuous":
+            q_min[iv], q_max[iv] = lo[iq], hi[iq]
+        if np.isfinite(vel[iv]) and vel[iv] > 0:
+            v_max[iv] = vel[iv]
+    q_min[q_min < -1e10] = -np.inf
+    q_max[q_max > 1e10] = np.inf
+    v_max[v_max > 1e10] = np.inf
+    return q_min, q_max, v_max
+
+
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+
+
+def _check_urdf_text(urdf: Path) -> None:
+    """Read and parse the URDF before Pinocchio does, for errors that say what is wrong.
+
+    Raises:
+        ModelError: unreadable (permissions ...), not XML, or no ``<robot>`` root.
+        UnsupportedJointError: a joint type URDF does not define (``spherical`` ...).
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        text = urdf.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"cannot read URDF {str(urdf)!r}: {exc.strerror}") from None
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise ModelError(
+            f"URDF {str(urdf)!r} is not valid XML (line {line}, column {col})"
+        ) from None
+    if root.tag != "robot":
+        raise ModelError(f"URDF {str(urdf)!r} has no <robot> root element (found <{root.tag}>)")
+    for joint in root.findall("joint"):  # direct children: <transmission> has <joint> too
+        kind = joint.get("type")
+        if kind is not None and kind not in _URDF_JOINT_TYPES:
+            raise UnsupportedJointError(
+                f"URDF {str(urdf)!r}: joint {joint.get('name')!r} has type {kind!r}; sparedof "
+                "handles revolute, continuous and prismatic joints (fixed ones are merged); "
+                "model a spherical joint as three revolute joints"
+            )
+
+
 class Robot:
     """A kinematic chain of 1-DoF joints, owned as Pinocchio model/data.
 
@@ -188,20 +270,7 @@ class Robot:
         """
         import pinocchio as pin
 
-        kinds: list[str] = []
-        bad: list[str] = []
-        for jid in range(1, model.njoints):
-            joint = model.joints[jid]
-            kind = _joint_kind(joint.shortname(), joint.nq, joint.nv)
-            if kind is None:
-                bad.append(f"{model.names[jid]!r} ({joint.shortname()})")
-            kinds.append(kind or "")
-        if bad:
-            raise UnsupportedJointError(
-                f"sparedof supports 1-DoF joints only (revolute, continuous, prismatic); "
-                f"unsupported: {', '.join(bad)}. Lock them with locked_joints=..."
-            )
-
+        kinds = _joint_kinds(model)
         self.model: pin.Model = pin.Model(model)
         self.data: pin.Data = self.model.createData()
         self.visual_model = None if visual_model is None else visual_model.copy()
@@ -224,21 +293,7 @@ class Robot:
             self._frame_ids.setdefault(frame.name, fid)
         self.frame_names: list[str] = list(self._frame_ids)
 
-        q_min = np.full(self.nv, -np.inf)
-        q_max = np.full(self.nv, np.inf)
-        v_max = np.full(self.nv, np.inf)
-        lo, hi, vel = (np.asarray(m.lowerPositionLimit), np.asarray(m.upperPositionLimit),
-                       np.asarray(m.velocityLimit))  # fmt: skip
-        for i, kind in enumerate(kinds):
-            iq, iv = self._idx_q[i], self._idx_v[i]
-            if kind != "continuous":
-                q_min[iv], q_max[iv] = lo[iq], hi[iq]
-            if np.isfinite(vel[iv]) and vel[iv] > 0:
-                v_max[iv] = vel[iv]
-        # URDF parsers fill missing limits with huge numbers; call them unbounded.
-        q_min[q_min < -1e10] = -np.inf
-        q_max[q_max > 1e10] = np.inf
-        v_max[v_max > 1e10] = np.inf
+        q_min, q_max, v_max = _limits(m, kinds, self._idx_q, self._idx_v)
         self.q_min = readonly(q_min)
         self.q_max = readonly(q_max)
         self.v_max = readonly(v_max)
@@ -277,16 +332,20 @@ class Robot:
 
         Raises:
             ModelFileNotFound: ``path`` does not exist.
-            ModelError: the URDF cannot be parsed, or a mesh cannot be resolved.
+            ModelError: the URDF cannot be read (the OS's reason) or parsed (not XML,
+                no ``<robot>``), or a mesh cannot be resolved.
             JointNotFound: a locked joint is not in the model (lists the valid ones).
             UnsupportedJointError: a joint that is not 1-DoF remains after locking.
         """
         import pinocchio as pin
 
+        if not isinstance(path, (str, os.PathLike)):
+            raise ModelError(f"a URDF path must be a str or a Path, got {type(path).__name__}")
         urdf = Path(path).expanduser()
         if not urdf.is_file():
             raise ModelFileNotFound(f"URDF file not found: {str(urdf)!r}")
         urdf = urdf.resolve()
+        _check_urdf_text(urdf)
         if package_dirs is None:
             # package://pkg/... resolves against a folder that holds pkg: try the
             # URDF's ancestors (example-robot-data's URIs need the 4th one, share/)

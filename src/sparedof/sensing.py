@@ -15,21 +15,23 @@ from collections.abc import Mapping
 from typing import Any
 
 from sparedof.errors import ConfigurationError
+from sparedof.scenario import Param
 
 __all__ = ["FAULT_PARAMETERS", "SENSOR_PARAMETERS", "make_sensor"]
 
-#: Declared scenario parameters (defaults) of the sensor choice.
-SENSOR_PARAMETERS: dict[str, Any] = {
-    "sensor": "sim",  # "sim" (features from the model) or "image" (rendered frames + blob tracker)
-}
-#: Declared scenario parameters (defaults) of the fault injection.
-FAULT_PARAMETERS: dict[str, Any] = {
-    "outliers": 0.0,  # fraction of feature points per frame replaced by a wrong position
-    "outlier_px": 0.0,  # px, how far a wrong position is (0: anywhere in the image)
-    "missing": 0.0,  # fraction of frames in which one random point is missing
-    "occlude": "",  # "name@t0:t1" (s): a point hidden in that window; several: ";"
-}
 SENSORS = ("sim", "image")
+#: Declared scenario parameters of the sensor choice.
+SENSOR_PARAMETERS: dict[str, Param] = {
+    "sensor": Param("sim", "", "sim: features from the model; image: frames + blob tracker",
+                    choices=SENSORS),
+}  # fmt: skip
+#: Declared scenario parameters of the fault injection.
+FAULT_PARAMETERS: dict[str, Param] = {
+    "outliers": Param(0.0, "", "fraction of points per frame made wrong", low=0.0, high=1.0),
+    "outlier_px": Param(0.0, "px", "how far a wrong point lands (0: anywhere)", low=0.0),
+    "missing": Param(0.0, "", "fraction of frames with a point missing", low=0.0, high=1.0),
+    "occlude": Param("", "", "name@t0:t1 (s): a point hidden then; several: ';'"),
+}  # fmt: skip
 
 
 def make_sensor(features: Any, params: Mapping[str, Any], seed: int = 0) -> Any:
@@ -60,7 +62,7 @@ def make_sensor(features: Any, params: Mapping[str, Any], seed: int = 0) -> Any:
             quantize_px=float(params.get("quantize_px", 0.0)) or None,
             seed=seed,
         )
-    faults = {k: params.get(k, v) for k, v in FAULT_PARAMETERS.items()}
+    faults = {k: params.get(k, v.default) for k, v in FAULT_PARAMETERS.items()}
     if not any(faults.values()):
         return sensor
     from sparedof.faults import FaultySensor

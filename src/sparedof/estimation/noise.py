@@ -11,6 +11,8 @@ last ``window`` samples, corrected to the mean of a χ²_m (Wilson–Hilferty); 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 __all__ = ["NoiseEstimate"]
@@ -43,18 +45,40 @@ class NoiseEstimate:
         self._variance: float | None = None  # cached median, None: stale
         # the previous and current innovation, alternating rows, combined by one product
         self._pair = np.zeros((2, m))
+        self._pair_rows = list(self._pair)
         self._weights = (np.array([-1.0, 0.0]), np.array([0.0, -1.0]))  # by current row
         self._row = 0
         self._has_previous = False
         self._diff = np.empty(m)
         self._masks: list[np.ndarray | None] = [None, None]  # rows with data, by pair row
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        del state["_pair_rows"]  # views: a copy would not share the rows
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._pair_rows = list(self._pair)
+
+    def share(self, innovations: np.ndarray) -> None:
+        """Read the innovations from ``innovations`` (2, m) in place (the estimator's
+        rows, written in turn) instead of copying them (see :meth:`record_shared`)."""
+        self._pair = innovations
+        self._pair_rows = list(innovations)
+
     def record(self, e: np.ndarray, c: float, rows: np.ndarray | None = None) -> None:
-        """Add the innovation e (m,), px, with c = 1 − K_{k−1}ᵀ Δθ_k; ``rows``: the rows
-        with data (None: all). A sample is taken over the rows with data in both
-        innovations, per row (no sample when none has)."""
+        """Add the innovation e (m,), px, with c = 1 − K_{k−1}ᵀ Δθ_k (``rows``: as
+        :meth:`record_shared`)."""
         row = self._row
-        self._pair[row] = e
+        np.copyto(self._pair_rows[row], e)
+        self.record_shared(row, c, rows)
+
+    def record_shared(self, row: int, c: float, rows: np.ndarray | None = None) -> None:
+        """Add the innovation already in row ``row`` of the shared pair (the other row
+        holds the previous one), with c = 1 − K_{k−1}ᵀ Δθ_k; ``rows``: the rows with
+        data (None: all). A sample is taken over the rows with data in both
+        innovations, per row (none when no row has)."""
         self._masks[row] = rows
         if self._has_previous:
             w = self._weights[row]

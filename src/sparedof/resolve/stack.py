@@ -15,7 +15,7 @@ the same SVD that gives the level's rank, singular values and (pinv) its step.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -234,6 +234,10 @@ class Stack:
     ) -> None:
         if solver not in SOLVERS:
             raise SolverNotFound(str(solver), SOLVERS, context="Stack(solver=...)")
+        if isinstance(levels, (Task, Level)) or not isinstance(levels, Iterable):
+            raise ConfigurationError(
+                f"Stack: expected a sequence of Task or Level, got {type(levels).__name__}"
+            )
         items = list(levels)
         if not items:
             raise ConfigurationError("a Stack needs at least one level")

@@ -27,6 +27,11 @@ class ModelVisualServo(Task):
         damping: λ, px/rad (small: the model Jacobian is exact).
         weight: weight inside a level.
         name: task name.
+
+    Raises:
+        ShapeError, NonFiniteError: a constant target of the wrong length or not
+            finite; ``target(t)`` of the wrong length (at the step).
+        NotVisibleError: a point is behind a camera (at the step).
     """
 
     def __init__(
@@ -79,8 +84,8 @@ class ModelVisualServo(Task):
         return self._e
 
     def jacobian(self, state: State) -> np.ndarray:
-        """The true ∂x/∂q, (m, n), px/rad."""
-        return np.asarray(self.features.jacobian(state.q), dtype=float)
+        """The true ∂x/∂q, (m, n), px/rad: a new read-only array each call."""
+        return readonly(np.array(self.features.jacobian(state.q), dtype=float))
 
     def metrics(self) -> dict[str, Any]:
         """x, x_d and error of the last step, (m,) px each."""
