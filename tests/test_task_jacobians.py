@@ -147,7 +147,7 @@ FACTORIES: dict[str, Case] = {
     "Posture": Case(_posture),
     "FrameTask": Case(_frame_pose),
     "ModelVisualServo": Case(_model_servo),
-    "AdaptiveVisualServo": Case(_adaptive_servo, readonly_owner="tracker"),
+    "AdaptiveVisualServo": Case(_adaptive_servo),
     "Probe": Case(_probe, kind="velocity"),
     "AlternatingDither": Case(_dither),
     "Switchable": Case(_switchable),

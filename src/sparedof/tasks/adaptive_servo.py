@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.checks import readonly
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.estimation.robust import OutlierGate
 from sparedof.log import Detection
@@ -216,8 +217,8 @@ class AdaptiveVisualServo(Task):
         self._t_obs = float(state.t)
         self._x = x
         self._x_d = x_d
-        self._e = x_d - x  # NaN on the rows without a value
-        self._e_ctrl = self._control_error(state.t, x_d)
+        self._e = readonly(x_d - x)  # NaN on the rows without a value
+        self._e_ctrl = readonly(self._control_error(state.t, x_d))
         self.step += 1
 
     def _screen(self, x: np.ndarray, present: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -330,7 +331,7 @@ class AdaptiveVisualServo(Task):
         if self._t_obs is not None and state.t == self._t_obs:
             return self._e_ctrl
         x, valid, x_d = self._measure(state)
-        return np.where(valid, x_d - x, 0.0)
+        return readonly(np.where(valid, x_d - x, 0.0))
 
     def jacobian(self, state: State) -> np.ndarray:
         """The estimate Ĵ (truncated to its latched rank after a detection), px/rad;
@@ -340,14 +341,14 @@ class AdaptiveVisualServo(Task):
             return J
         if self._J_used is None:
             keep = np.zeros(self.m, dtype=bool) if self.idle else self._rows_used
-            self._J_used = np.where(keep[:, None], J, 0.0)
+            self._J_used = readonly(np.where(keep[:, None], J, 0.0))
         return self._J_used
 
     def null_space(self, state: State) -> np.ndarray:
         """The detected redundant directions (n, k); n×0 before any detection."""
         N = np.asarray(self.estimator.redundant_directions)
         if N.ndim != 2:  # an estimator that reports nothing spares nothing
-            return np.zeros((self.n, 0))
+            return readonly(np.zeros((self.n, 0)))
         return N
 
     def metrics(self) -> dict[str, Any]:
