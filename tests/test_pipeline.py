@@ -100,3 +100,46 @@ def test_paper_shows_each_phase_on_a_terminal(tmp_path: Path) -> None:
         assert f"{phase}: " in err, err
     assert "redundancy found at (s)" in stdout and "total wall time" in stdout
     assert "\r" not in stdout  # the status line stays on stderr
+
+
+CHILD_SCRIPT = """
+import os, sys, time
+from sparedof.pipeline import run_jobs
+
+def child():
+    open(sys.argv[1], "w").write(str(os.getpid()))
+    time.sleep(60)
+
+run_jobs({"child": child, "here": lambda: time.sleep(60)})
+"""
+
+
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
+def test_children_do_not_outlive_their_parent(tmp_path: Path, sig: str) -> None:
+    import signal
+
+    pid_file = tmp_path / "child.pid"
+    proc = subprocess.Popen([sys.executable, "-c", CHILD_SCRIPT, str(pid_file)])
+    try:
+        deadline = time.monotonic() + 60
+        while not (pid_file.exists() and pid_file.read_text()):
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.05)
+        child = int(pid_file.read_text())
+        proc.send_signal(getattr(signal, sig))
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 15
+        while Path(f"/proc/{child}").exists() and "zombie" not in _state(child):
+            assert time.monotonic() < deadline, f"the child {child} outlived its parent"
+            time.sleep(0.05)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/status").read_text().split("State:")[1].split("\n")[0]
+    except (OSError, IndexError):
+        return "zombie (gone)"

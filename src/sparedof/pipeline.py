@@ -7,6 +7,13 @@
   forked child process (results come back pickled), the last in this process.
   ``SPAREDOF_JOBS=1`` (or a platform without ``fork``) runs them one after the
   other here. A job that raises in a child raises the same exception here.
+
+Children never outlive this process: killed with it (Linux's parent-death signal), and
+on Ctrl-C or SIGTERM here they get SIGTERM (which ``sparedof``'s command line turns into
+an exception, so their partial files are removed) and are waited for before the
+interrupt goes on. They ignore Ctrl-C themselves: the terminal's SIGINT reaches the
+whole process group, and the cleanup they start on the parent's SIGTERM is not cut
+short by it.
 """
 
 from __future__ import annotations
@@ -14,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
+import signal
 import sys
 import threading
 import time
@@ -96,9 +104,21 @@ def _parallel() -> bool:
     return hasattr(os, "fork") and jobs not in ("1", "0")
 
 
-def _child(fn: Callable[[], Any], write_fd: int) -> None:
+def _die_with_parent(parent: int) -> None:
+    """In a forked child: be killed when ``parent`` dies (Linux), exit if it already has."""
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _child(fn: Callable[[], Any], write_fd: int, parent: int) -> None:
     """In a forked child: run ``fn``, send ("ok", result) or ("error", exception), exit."""
     status = 0
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides (see the docstring)
+    _die_with_parent(parent)
     try:
         try:
             message = ("ok", fn())
@@ -117,8 +137,9 @@ def _child(fn: Callable[[], Any], write_fd: int) -> None:
 
 
 def _collect(pid: int, read_fd: int) -> Any:
-    with os.fdopen(read_fd, "rb") as pipe:
+    with os.fdopen(read_fd, "rb", closefd=False) as pipe:
         data = pipe.read()
+    os.close(read_fd)
     _, code = os.waitpid(pid, 0)
     if not data:
         raise SparedofError(f"a worker process died (wait status {code}) without a result")
@@ -143,28 +164,66 @@ def run_jobs(jobs: Mapping[str, Callable[[], Any]], status: Status | None = None
         return {name: jobs[name]() for name in names}
     children: dict[str, tuple[int, int]] = {}
     lock = status.lock if status is not None else contextlib.nullcontext()
-    for name in names[:-1]:
-        read_fd, write_fd = os.pipe()
-        with lock:  # the status thread holds no stream lock at the fork
-            sys.stdout.flush()
-            sys.stderr.flush()
-            pid = os.fork()
-        if pid == 0:  # pragma: no cover (the child's coverage is not collected)
-            os.close(read_fd)
-            _child(jobs[name], write_fd)
-        os.close(write_fd)
-        children[name] = (pid, read_fd)
+    parent = os.getpid()
+    try:
+        for name in names[:-1]:
+            read_fd, write_fd = os.pipe()
+            with lock:  # the status thread holds no stream lock at the fork
+                sys.stdout.flush()
+                sys.stderr.flush()
+                pid = os.fork()
+            if pid == 0:  # pragma: no cover (the child's coverage is not collected)
+                os.close(read_fd)
+                _child(jobs[name], write_fd, parent)
+            os.close(write_fd)
+            children[name] = (pid, read_fd)
+        return _finish(jobs, names, children)
+    except BaseException as exc:
+        if not isinstance(exc, Exception):  # Ctrl-C, SIGTERM: the children stop too
+            _stop(children)
+        raise
+
+
+def _finish(
+    jobs: Mapping[str, Callable[[], Any]], names: list[str], children: dict[str, tuple[int, int]]
+) -> dict[str, Any]:
+    """Run the last job here, then collect the children's results (in job order)."""
     results: dict[str, Any] = {}
-    error: BaseException | None = None
+    error: Exception | None = None
     try:
         results[names[-1]] = jobs[names[-1]]()
-    except BaseException as exc:
+    except Exception as exc:
         error = exc
     for name in names[:-1]:
+        pid, read_fd = children[name]
         try:
-            results[name] = _collect(*children[name])
-        except BaseException as exc:
+            results[name] = _collect(pid, read_fd)
+        except Exception as exc:
             error = error or exc
+        del children[name]  # reaped (an interrupt above leaves it to _stop)
     if error is not None:
         raise error
     return {name: results[name] for name in names}
+
+
+def _stop(children: dict[str, tuple[int, int]], grace_s: float = 10.0) -> None:
+    """SIGTERM the children still running, wait for them (SIGKILL after ``grace_s``)."""
+    for pid, _ in children.values():
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for pid, read_fd in children.values():
+        with contextlib.suppress(OSError):
+            os.close(read_fd)
+        while True:
+            try:
+                done, _ = os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:
+                break
+            if done:
+                break
+            if time.monotonic() > deadline:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+            time.sleep(0.01)
+    children.clear()
