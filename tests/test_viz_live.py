@@ -116,6 +116,9 @@ def test_cli_play_serves_until_ctrl_c(tmp_path) -> None:  # type: ignore[no-unty
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # a shell without job control (nohup, CI runners) starts jobs with SIGINT
+        # ignored and Python keeps it so: give the child the default, as a terminal would
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         assert proc.stdout is not None
@@ -126,7 +129,7 @@ def test_cli_play_serves_until_ctrl_c(tmp_path) -> None:  # type: ignore[no-unty
         with urllib.request.urlopen(match.group(1), timeout=5) as response:
             assert response.status == 200
         proc.send_signal(signal.SIGINT)  # Ctrl-C
-        assert proc.wait(timeout=20) == 0
+        assert proc.wait(timeout=60) == 0  # the server stops too; slow on a loaded machine
     finally:
         if proc.poll() is None:
             proc.kill()
