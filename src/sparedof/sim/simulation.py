@@ -39,6 +39,7 @@ from sparedof.errors import (
 )
 from sparedof.log import Detection, Log, LogRecorder
 from sparedof.sim.events import Event, JointFault, Schedule, describe, pop_due
+from sparedof.sim.latch_watch import LatchWatch
 from sparedof.sim.plant import Plant
 from sparedof.sim.progress import Progress
 from sparedof.sim.truth import TaskTruth, cameras_of, check_truth, final_subspaces
@@ -87,11 +88,17 @@ class Simulation:
             log is held in bounded memory (``sparedof.log.LogRecorder`` spools a large
             one to disk); a run whose log fits neither is refused at its first step.
 
+    Attributes:
+        robot, stack, dt, q0, n, meta, on_not_visible, log_every: as given (q0 a
+            checked copy).
+        events: the events, checked, earliest first.
+        truth: ``{task name: TaskTruth}``, in stack order.
+        live: the ``LiveView`` of the last run with ``viz=True`` (None before).
+
     Raises:
         ConfigurationError: dt <= 0, log_every not a positive integer, an event of an
-            unknown mode or time < 0, a
-            switch of a task that is not ``Switchable``, an unknown
-            ``on_not_visible``, or a truth entry that is not a TaskTruth.
+            unknown mode or time < 0, a switch of a task that is not ``Switchable``,
+            an unknown ``on_not_visible``, or a truth entry that is not a TaskTruth.
         ShapeError: q0 is not of length n.
         NonFiniteError: q0 holds NaN or inf.
         JointNotFound: a fault names an unknown joint.
@@ -185,6 +192,7 @@ class Simulation:
         plant = Plant(self.q0, np.asarray(getattr(self.robot, "v_max", np.full(self.n, np.inf))))
         queue = self._schedule.pending()
         seen = {t.name: len(t.detections) for t in tasks}
+        watch = LatchWatch(tasks, self.truth)  # the truth's view while latched, reports only
         wall0 = time.perf_counter()
         stopped: str | None = None
         for k in range(steps):
@@ -199,7 +207,8 @@ class Simulation:
                 break
             metrics = self._metrics(tasks, plant.q, t) if rec.next_kept else None
             rec.record(t, plant.q, cmd, metrics)
-            _record_detections(rec, tasks, seen, k, t, self.n)
+            _record_detections(rec, tasks, seen, k, t)
+            watch.observe(k, State(t, plant.q))
             plant.move(cmd, dt)
             if live is not None and k % live_every == 0:
                 self._show(live, plant.q, t)
@@ -209,7 +218,7 @@ class Simulation:
                     time.sleep(ahead)
             bar.update(k + 1)
         bar.close()
-        return self._finish(rec, tasks, wall0, stopped)
+        return self._finish(rec, tasks, wall0, stopped, watch)
 
     # ------------------------------------------------------------------ one step
     def _apply(self, due: list[Event], plant: Plant) -> None:
@@ -236,7 +245,12 @@ class Simulation:
         return out
 
     def _finish(
-        self, rec: LogRecorder, tasks: list[Task], wall0: float, stopped: str | None
+        self,
+        rec: LogRecorder,
+        tasks: list[Task],
+        wall0: float,
+        stopped: str | None,
+        watch: LatchWatch,
     ) -> Log:
         log = rec.finish()
         log.meta["wall_time_s"] = time.perf_counter() - wall0
@@ -244,6 +258,8 @@ class Simulation:
         if len(log):
             last = State(float(log.t[-1]), log.q[-1])
             log.meta["final"] = final_subspaces(tasks, self.truth, last)
+            for name, checks in watch.results().items():
+                log.meta["final"].setdefault(name, {}).update(checks)
         if stopped is not None:
             log.meta["stopped"] = stopped
         return log
@@ -290,7 +306,7 @@ class Simulation:
 
 
 def _record_detections(
-    rec: LogRecorder, tasks: list[Task], seen: dict[str, int], k: int, t: float, n: int
+    rec: LogRecorder, tasks: list[Task], seen: dict[str, int], k: int, t: float
 ) -> None:
     """Log the detection events the tasks made this step, stamped with step k and time t."""
     for task in tasks:
