@@ -16,11 +16,11 @@ fixed joints between them, locked joints removed):
 
 - two fixed cameras, placed automatically (``sparedof.placement.place_stereo``) to see
   the tool point's workspace around q0 with the target circle inside both images;
-- a probe (``sparedof.tasks.Probe``) that excites every joint direction for
-  ``probe_time`` s while the tasks below are off: the n × 4 prior Ĵ(0) cannot drive
-  n − 4 of them, and unknown is not redundant;
 - an adaptive visual servo on the tool point (4 features: rank 3) tracking a small
-  circle. A spatial arm with n ≥ 3 joints must find n − 3 redundant directions;
+  circle, with the library's defaults: no prior (Ĵ(0) = 0), it identifies its
+  Jacobian by small exploratory motions first (the target holds still meanwhile),
+  then spares only the directions its evidence certifies
+  (``sparedof.estimation.CertifiedEstimator``; docs/notes/discovery.md);
 - a posture task (hold the start posture) in the detected null space, with a small
   multisine beside it (``dither``: persistent excitation of the spared directions, so
   the estimate of the null space stays fresh; 0 turns it off); joint limits.
@@ -54,14 +54,8 @@ PARAMETERS: dict[str, Any] = {
     "solver": "pinv",
     "dt": 0.02,  # s
     "duration": 12.0,  # s
-    "probe_time": 0.0,  # s, identification phase (0: max(1 s, 8 n dt max(1, n/14)))
-    "probe_amplitude": 0.3,  # rad/s | m/s per joint
-    "probe_frequency": 3.0,  # Hz
-    "prior": 1000.0,  # px/rad, Ĵ(0) = prior · [I₄ 0]
-    "rho": 0.8,
-    "gap": 0.1,  # gap detector threshold σ_{r+1}/σ_r
-    "refresh": 0,  # detector checks every this many steps (0: max(5, n // 4))
-    "track_gap": 0.3,  # re-estimate the latched directions while σ_{r+1}/σ_r < this
+    "rho": 0.95,  # forgetting factor of the servo's control estimate
+    "probe_frequency": 3.0,  # Hz, lowest frequency of the dither beside the posture
     "gain": 10.0,  # 1/s
     "damping": 20.0,  # px/rad
     "posture_gain": 1.0,  # 1/s
@@ -161,11 +155,11 @@ def start_configuration(robot: Any, frame: str, offset: np.ndarray, seed: int = 
 def build(params: dict[str, Any]) -> Scenario:
     """One run on the robot the parameters name."""
     from sparedof.errors import ShapeError
-    from sparedof.estimation import JacobianEstimator
+    from sparedof.estimation import CertifiedEstimator
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
     from sparedof.placement import place_stereo
     from sparedof.resolve import Level, Stack
-    from sparedof.sim import FeatureSensor, Simulation, Switchable, TaskSwitch
+    from sparedof.sim import FeatureSensor, Simulation
     from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
     from sparedof.tasks.probe import Probe
     from sparedof.trajectories import Circle
@@ -183,8 +177,10 @@ def build(params: dict[str, Any]) -> Scenario:
         raise ShapeError(f"q0 of {robot.name!r} (joints {robot.joint_names})", f"({n},)", q0.shape)
     q0 = np.clip(q0, robot.q_min, robot.q_max)
     dt = params["dt"]
-    # the identification needs more than linear time in n: 8 n dt up to 14 joints, then n²
-    hold = params["probe_time"] or max(1.0, 8.0 * n * dt * max(1.0, n / 14.0))
+    estimator = CertifiedEstimator(np.zeros((4, n)), rho=params["rho"])
+    # the servo identifies its Jacobian first (exploratory motion until the shortest
+    # evidence window is full); the target holds still meanwhile
+    hold = (estimator.identification_pairs + 2) * dt
 
     p0 = robot.frame_position(q0, frame, offset)
     # the circle starts at the tool point, in the vertical plane facing the cameras
@@ -204,67 +200,37 @@ def build(params: dict[str, Any]) -> Scenario:
     )
     cams = placement.cameras
     features = ImageFeatures(cams, FramePoints(robot, frame, [offset]))
-    prior = np.zeros((4, n))
-    prior[:, : min(4, n)] = params["prior"] * np.eye(4)[:, : min(4, n)]
-    estimator = JacobianEstimator(
-        prior,
-        noise_px=params["noise_px"],  # the simulated camera's noise, known here
-        rho=params["rho"],
-        P0=1e4 * np.eye(n),
-        detector="gap",
-        gap=params["gap"],
-        d_max=1e7,
-        release_ratio=1.0,
-        track_gap=params["track_gap"],
-        refresh=params["refresh"] or max(5, n // 4),
-        min_steps=round(hold / dt) + 50,
-    )
     servo = AdaptiveVisualServo(
         FeatureSensor(features, noise_px=params["noise_px"], seed=params["seed"]),
         ImageTarget(cams, [p0], path),
         estimator,
         gain=params["gain"],
         damping=params["damping"],
+        seed=params["seed"],
         name=SERVO,
     )
     posture = Posture(robot, q0, gain=params["posture_gain"], name=POSTURE)
-    probe = Probe(
-        estimator,
-        amplitude=params["probe_amplitude"],
-        frequency=params["probe_frequency"],
-        directions="all",
-        duration=hold,
-        threshold=1e9,
-        seed=params["seed"],
-    )
-    lowest: Any = Switchable(posture, on=False)
+    lowest: Any = posture
     if params["dither"] > 0:
         # persistent excitation in what the servo spares: the posture's level also asks
-        # for a small multisine, so the estimator keeps seeing that motion along N does
-        # nothing (without it P winds up there and the estimate of N drifts)
+        # for a small multisine, so the evidence keeps seeing that motion along N does
+        # nothing (it moves only in what the servo spares: it costs the servo nothing)
         dither = Probe.dither(
             estimator, params["dither"], params["probe_frequency"], seed=params["seed"] + 1
         )
-        lowest = Level([lowest, Switchable(dither, on=False)], name="posture+dither")
-    stack = Stack(
-        [probe, Switchable(servo, on=False), lowest],
-        limits=[JointLimits(robot)],
-        solver=params["solver"],
-    )
+        lowest = Level([posture, dither], name="posture+dither")
+    stack = Stack([servo, lowest], limits=[JointLimits(robot)], solver=params["solver"])
     sim = Simulation(
         robot,
         stack,
         dt=dt,
         q0=q0,
-        events=[TaskSwitch(hold, SERVO), TaskSwitch(hold, POSTURE)]
-        + ([TaskSwitch(hold, "dither")] if params["dither"] > 0 else []),
         meta={
             "name": robot.name,
             "path": np.vstack([ring, ring[:1]]),
             "tool_frame": frame,
             "cameras_placement": placement.describe(),
             "probe_time_s": hold,
-            "expected_redundancy": n - 3,
         },
     )
     run = Run(

@@ -182,7 +182,7 @@ def test_bad_input_leaves_state_unchanged(rig):
     np.testing.assert_array_equal(servo.metrics()["error"], e_before)
     with pytest.raises(ShapeError):
         servo.observe(State(0.1, np.zeros(3)))
-    with pytest.raises(ConfigurationError, match="J0"):
-        AdaptiveVisualServo(sensor, rig.target)
+    with pytest.raises(ConfigurationError, match="not both"):
+        AdaptiveVisualServo(sensor, rig.target, est, J0=J0_PAPER)
     with pytest.raises(ConfigurationError, match="callable"):
         AdaptiveVisualServo(np.zeros(8), rig.target, J0=J0_PAPER)

@@ -1,6 +1,6 @@
 """URDF swap-in: the same scenario file, no code change, on four robots; clear errors.
 
-Shortened runs (7 s of simulated time: probe, detection, a turn of the circle).
+Shortened runs (10 s of simulated time: identification, detection, two turns of the circle).
 Each must find n − 3 redundant directions, within 5° of Pinocchio's null space.
 """
 
@@ -32,7 +32,7 @@ def swap():
 
 
 def _run(swap, **params):
-    params.setdefault("duration", 7.0)
+    params.setdefault("duration", 10.0)
     (run,) = swap.build(params).runs
     log = run.execute(progress=False)
     log.meta["_robot"] = run.simulation.robot  # for the limit checks below (not saved)

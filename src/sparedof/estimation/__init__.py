@@ -9,6 +9,7 @@
 This package imports only numpy and :mod:`sparedof.errors`.
 """
 
+from sparedof.estimation.certified import CertifiedEstimator
 from sparedof.estimation.detectors import (
     DetectionEvent,
     Detector,
@@ -20,6 +21,7 @@ from sparedof.estimation.estimator import JacobianEstimator
 from sparedof.estimation.ud import ud_compose, ud_factor
 
 __all__ = [
+    "CertifiedEstimator",
     "DetectionEvent",
     "Detector",
     "GapDetector",

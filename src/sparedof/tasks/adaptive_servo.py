@@ -17,6 +17,7 @@ import numpy as np
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.log import Detection
 from sparedof.tasks.base import State, Task, as_vector
+from sparedof.tasks.excitation import Excitation
 
 Sensor = Callable[[State], Any]
 Target = Callable[[float], Any]
@@ -36,9 +37,20 @@ class AdaptiveVisualServo(Task):
             small singular value of a not-yet-truncated estimate from becoming a
             huge command (see ERRATA, "Damping").
         J0: (m, n) initial estimate, px/rad (when ``estimator`` is None), e.g. the
-            paper's deliberately wrong 100·[I; I].
-        rho: forgetting factor in (0, 1] (when ``estimator`` is None).
-        detector: the estimator's redundancy detector (when ``estimator`` is None).
+            paper's deliberately wrong 100·[I; I]. With neither ``estimator`` nor
+            ``J0`` (the default), the task builds a ``CertifiedEstimator`` from a
+            zero prior at its first measurement (m from the sensor, n from the
+            encoders): it identifies its Jacobian by small exploratory motions first,
+            then certifies its redundancy (docs/notes/discovery.md).
+        rho: forgetting factor in (0, 1] (when ``estimator`` is None; None: the
+            estimator's default).
+        detector: with ``J0``: the estimator's redundancy detector; ``"certified"``
+            (the default) builds a ``CertifiedEstimator``, ``"gap"``/``"pivot"``/None
+            a ``JacobianEstimator`` with that detector.
+        excite: add the estimator's designed excitation (``excitation_request``, if
+            it has one) to the task's command: extra rows along the candidate
+            directions (``sparedof.tasks.excitation``). Default True.
+        seed: seed of the excitation's random signs.
         weight: weight inside a level.
         name: task name.
 
@@ -55,29 +67,32 @@ class AdaptiveVisualServo(Task):
         gain: float = 1.0,
         damping: float = 20.0,
         J0: Any = None,
-        rho: float = 0.8,
-        detector: Any = "gap",
+        rho: float | None = None,
+        detector: Any = "certified",
+        excite: bool = True,
+        seed: int = 0,
         weight: float = 1.0,
         name: str = "servo",
     ) -> None:
         super().__init__(name, gain, weight, damping)
         if not callable(sensor):
             raise ConfigurationError(f"{name}: sensor must be callable state -> x, got {sensor!r}")
-        if estimator is None:
-            if J0 is None:
-                raise ConfigurationError(f"{name}: give an estimator or an initial Jacobian J0")
-            from sparedof.estimation import JacobianEstimator
-
-            estimator = JacobianEstimator(np.asarray(J0, dtype=float), rho=rho, detector=detector)
-        elif J0 is not None:
+        if estimator is not None and J0 is not None:
             raise ConfigurationError(f"{name}: give an estimator or J0, not both")
+        self._rho, self._detector_spec = rho, detector
+        if estimator is None and J0 is not None:
+            estimator = _make_estimator(np.asarray(J0, dtype=float), rho, detector)
         self.estimator = estimator
-        m, n = np.shape(estimator.J)
-        self.m, self.n = int(m), int(n)
+        self.m, self.n = (0, 0) if estimator is None else (int(s) for s in np.shape(estimator.J))
+        self.excite = bool(excite)
+        self._seed = int(seed)
+        self._excitation: Excitation | None = None
         if callable(target):
             self._target: Target = target
         else:
-            x_d = as_vector(f"{name}: target", target, self.m)
+            x_d = np.asarray(target, dtype=float)
+            if estimator is not None:
+                x_d = as_vector(f"{name}: target", target, self.m)
             self._target = lambda t: x_d
         self._sensor = sensor
         # public, so the simulator finds the features and world target (playback, truth)
@@ -91,8 +106,17 @@ class AdaptiveVisualServo(Task):
         self._x = np.zeros(self.m)
         self._x_d = np.zeros(self.m)
         self._e = np.zeros(self.m)
-        self._n_events = len(estimator.detections)
+        self._n_events = 0 if estimator is None else len(estimator.detections)
         self.accepted = False
+        self._dt: float | None = None
+
+    def _build_estimator(self, state: State, x: np.ndarray) -> None:
+        """The default estimator, sized by the first measurement (no prior: identify)."""
+        self.m, self.n = int(x.shape[0]), int(state.q.shape[0])
+        self.estimator = _make_estimator(np.zeros((self.m, self.n)), self._rho, self._detector_spec)
+        self._x = np.zeros(self.m)
+        self._x_d = np.zeros(self.m)
+        self._e = np.zeros(self.m)
 
     @property
     def size(self) -> int:
@@ -117,6 +141,11 @@ class AdaptiveVisualServo(Task):
         A second call at the same time stamp does not update the estimator again.
         """
         q = state.q
+        if self.estimator is None:
+            x0 = np.asarray(self._sensor(state), dtype=float)
+            if x0.ndim != 1 or x0.size == 0:
+                raise ShapeError(f"{self.name}: sensor(state)", "(m,) with m >= 1", x0.shape)
+            self._build_estimator(state, x0)
         if q.shape != (self.n,):
             raise ShapeError(f"{self.name}: state.q", f"({self.n},)", q.shape)
         if self._t_obs is not None and state.t == self._t_obs:
@@ -140,7 +169,13 @@ class AdaptiveVisualServo(Task):
             self._n_events = len(events)
         self._q_prev = q.copy()  # the caller may reuse its q buffer
         self._x_prev = x
+        if self._t_obs is not None:
+            self._dt = float(state.t) - self._t_obs
         self._t_obs = float(state.t)
+        if self.excite:
+            if self._excitation is None:
+                self._excitation = Excitation(self.n, self._seed)
+            self._excitation.plan(self.estimator, self.estimator.J, self.gain, self._dt)
         # x and x_d are kept by reference, as x_prev already is (the sensor's and the
         # target's arrays are theirs to hand out, not to rewrite); metrics() copies them
         self._x = x
@@ -151,13 +186,18 @@ class AdaptiveVisualServo(Task):
     def error(self, state: State) -> np.ndarray:
         """x_d(t) − x, px (measured at ``observe``; measured afresh at another time)."""
         if self._t_obs is not None and state.t == self._t_obs:
+            if self._excitation is not None:
+                return self._excitation.stack(self.estimator.J, self._e)[1]
             return self._e
         x, x_d = self._measure(state)
         return x_d - x
 
     def jacobian(self, state: State) -> np.ndarray:
         """The estimate Ĵ (truncated to its latched rank after a detection), px/rad."""
-        return np.asarray(self.estimator.J)
+        J = np.asarray(self.estimator.J)
+        if self._excitation is not None and self._t_obs is not None and state.t == self._t_obs:
+            return self._excitation.stack(J, self._e)[0]
+        return J
 
     def null_space(self, state: State) -> np.ndarray:
         """The detected redundant directions (n, k); n×0 before any detection."""
@@ -184,3 +224,12 @@ class AdaptiveVisualServo(Task):
         if d is not None:
             out["d"] = np.array(d, dtype=float)
         return out
+
+
+def _make_estimator(J0: np.ndarray, rho: float | None, detector: Any) -> Any:
+    """The estimator the servo builds: certified detection by default."""
+    from sparedof.estimation import CertifiedEstimator, JacobianEstimator
+
+    if detector == "certified":
+        return CertifiedEstimator(J0) if rho is None else CertifiedEstimator(J0, rho=rho)
+    return JacobianEstimator(J0, rho=0.8 if rho is None else rho, detector=detector)

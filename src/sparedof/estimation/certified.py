@@ -1,0 +1,570 @@
+"""CertifiedEstimator: the control estimate of eq. (4) plus certified redundancy detection.
+
+Composition (numpy only):
+
+- the control estimate Ĵ is a :class:`~sparedof.estimation.JacobianEstimator`
+  without a detector (its ρ, its prior), unchanged: it drives the task;
+- the evidence is a window of the last ``window`` (Δθ, Δx) pairs with its own
+  memory; at every ``refresh``-th pair it is fitted over nested recent lengths
+  (``window``/8 … ``window``, the shorter follow a drifting plant, the longer hold
+  more information) by :func:`~sparedof.estimation.evidence.fit_window`;
+- a detection is the largest k whose k trailing directions some fit certifies
+  (:func:`~sparedof.estimation.evidence.certify`), ``confirm`` checks in a row.
+  Once latched, N follows the certified trailing subspace of the freshest fit that
+  renews the statement (closest basis to the latched one); it is released when a
+  fit shows ‖J N‖ above the threshold with confidence (the spared span moves the
+  task) or when the plant has moved ``stale`` rad since it was last renewed (then a
+  check runs at once, whatever ``refresh``);
+- designed excitation: :meth:`excitation_request` names the not-yet-decided
+  trailing directions and an amplitude for each, min(a_max, budget / upper bound
+  of ‖J v‖) (at least a_max · ``min_fraction``): motion along a truly redundant
+  direction costs the task nothing, so its amplitude grows as the evidence says the
+  candidate is right; a direction that moves the task is excited only at the image
+  cost ``budget``. The adaptive servo adds it to its command
+  (``sparedof.tasks.AdaptiveVisualServo``). Once certified it stops.
+
+What is spared is a certified statement (docs/notes/discovery.md): with
+probability about 1 − e^{−z²/2} per check, each spared direction moves the task
+by less than ``resolution`` · σ₁ and the spared span lies within asin(``tilt``) of
+the true null space (towards the weakest kept direction), averaged over the fit's
+window. :attr:`status` says why nothing (more) is spared.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+import numpy as np
+
+from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.estimation.detectors import DetectionEvent
+from sparedof.estimation.estimator import JacobianEstimator
+from sparedof.estimation.evidence import Verdict, WindowFit, certify, fit_window
+
+#: Default resolution: a direction that moves the task by less than this fraction of
+#: σ₁ is redundant (real directions down to twice it are kept).
+RESOLUTION = 0.01
+#: Default tilt: the spared span within asin(0.07) ≈ 4° of the truth (towards σ_r).
+TILT = 0.07
+#: Default keep_tilt: a latched span must stay within asin(0.15) ≈ 8.6° (wrong is 10°).
+KEEP_TILT = 0.15
+
+
+def _check_positive(name: str, value: Any, integer: bool = False) -> Any:
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    if ok and integer:
+        ok = float(value) == int(value)
+    if not ok or not (math.isfinite(value) and value > 0):
+        kind = "a positive integer" if integer else "a finite number > 0"
+        raise ConfigurationError(f"{name} must be {kind}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def _closest(T: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """The dim-N subspace of span(T) closest to span(N), as an orthonormal basis."""
+    if N.shape[1] == 0 or N.shape[1] > T.shape[1]:
+        return T[:, : N.shape[1]]
+    a, _, bt = np.linalg.svd(T.T @ N, full_matrices=False)
+    return T @ (a @ bt)
+
+
+class CertifiedEstimator:
+    """A task Jacobian estimate that spares only certified redundant directions.
+
+    Args:
+        J0: (m, n) initial control estimate, px/rad (e.g. zeros: an identification
+            phase of the servo fills it; or the paper's 100·[I; I]).
+        rho: forgetting factor of the control estimate (default 0.95).
+        P0: (n, n) initial covariance of the control estimate, rad⁻² (default 1e4·I).
+        covariance: ``"ud"`` or ``"plain"`` (the control estimate's).
+        window: pairs kept as evidence (default max(256, 16 n)).
+        refresh: check every this many pairs (default 5).
+        resolution: count resolution, fraction of σ₁ (default RESOLUTION).
+        tilt: direction resolution, fraction of the weakest kept σ (default TILT).
+        keep_tilt: the looser tilt a latched redundancy must keep certifying at every
+            check (with twice the resolution), or it is released (hysteresis; default
+            KEEP_TILT).
+        confidence: z of every bound (default 3).
+        confirm: consecutive certifying checks before a detection (default 2).
+        grow_confirm: the same to add directions to a latched redundancy (default 4).
+        stale: joint motion (|Δθ| summed, rad | m) after which a latched statement
+            must be renewed, else it is released (default 0.05): the null space of a
+            nonlinear plant turns as it moves, so a statement is only as good as the
+            configuration it was made at.
+        budget: image cost of the designed excitation per direction, task units
+            (default 0.3 px).
+        amplitude: a_max, largest excitation amplitude per direction, rad | m
+            (default 0.01).
+        min_fraction: smallest amplitude as a fraction of a_max (default 0.1).
+        identify: excite every joint direction at a_max until the shortest
+            evidence window is full (an identification phase, as uncalibrated visual
+            servoing does); None (default): when J0 is all zeros.
+        maintain: keep exciting the latched directions (at the same amplitude rule):
+            a right direction costs nothing, and it keeps the evidence that lets N
+            follow the plant and that would release it (default True).
+        d_max, dead_zone, noise_px: passed to the control estimate.
+
+    Raises:
+        ShapeError, NonFiniteError, ConfigurationError: on bad arguments.
+    """
+
+    def __init__(
+        self,
+        J0: Any,
+        rho: float = 0.95,
+        P0: Any = None,
+        covariance: str = "ud",
+        *,
+        window: int | None = None,
+        refresh: int = 5,
+        resolution: float = RESOLUTION,
+        tilt: float = TILT,
+        keep_tilt: float = KEEP_TILT,
+        confidence: float = 3.0,
+        confirm: int = 2,
+        grow_confirm: int = 4,
+        stale: float = 0.05,
+        budget: float = 0.3,
+        amplitude: float = 0.01,
+        min_fraction: float = 0.1,
+        identify: bool | None = None,
+        maintain: bool = True,
+        d_max: float | None = None,
+        dead_zone: float = 1e-6,
+        noise_px: float | None = None,
+    ) -> None:
+        J = np.array(J0, dtype=float)
+        if J.ndim != 2:
+            raise ShapeError("J0", "(m, n)", J.shape)
+        m, n = J.shape
+        if P0 is None:
+            P0 = 1e4 * np.eye(max(n, 1))
+        self._control = JacobianEstimator(
+            J,
+            rho=rho,
+            P0=P0,
+            covariance=covariance,
+            dead_zone=dead_zone,
+            d_max=d_max,
+            noise_px=noise_px,
+        )
+        self._m, self._n = m, n
+        width = max(256, 16 * n) if window is None else _check_positive("window", window, True)
+        if width < 6 * n + 8:
+            raise ConfigurationError(f"window must be >= 6 n + 8 = {6 * n + 8} pairs, got {width}")
+        self.window = width
+        self.refresh = _check_positive("refresh", refresh, True)
+        self.resolution = _check_positive("resolution", resolution)
+        self.tilt = _check_positive("tilt", tilt)
+        self.keep_tilt = _check_positive("keep_tilt", keep_tilt)
+        if not (self.resolution < 1.0 and self.tilt < 1.0):
+            raise ConfigurationError(f"resolution and tilt must be < 1, got {resolution}, {tilt}")
+        self.confidence = _check_positive("confidence", confidence)
+        self.confirm = _check_positive("confirm", confirm, True)
+        self.grow_confirm = _check_positive("grow_confirm", grow_confirm, True)
+        self.stale = _check_positive("stale", stale)
+        self.budget = _check_positive("budget", budget)
+        self.amplitude = _check_positive("amplitude", amplitude)
+        self.min_fraction = _check_positive("min_fraction", min_fraction)
+        shortest = max(6 * n + 8, 32)
+        self._lengths = sorted({max(shortest, width >> s) for s in range(4)})
+        self._H = np.zeros((width, n))
+        self._Y = np.zeros((width, m))
+        self._filled = 0
+        self._next = 0
+        self._pairs = 0
+        self._N = np.zeros((n, 0))
+        self._N.flags.writeable = False
+        self._events: list[DetectionEvent] = []
+        self._pending_k = 0
+        self._pending = 0
+        self._moved = 0.0
+        self._drift_q = np.zeros(self._n)
+        self._Jc: np.ndarray | None = None
+        self._svc: np.ndarray | None = None
+        self.maintain = bool(maintain)
+        self.identify = bool(not J.any()) if identify is None else bool(identify)
+        if self.identify:
+            self._request = (np.eye(n), np.full(n, self.amplitude))
+        else:
+            self._request = (np.zeros((n, 0)), np.zeros(0))
+        self._status: dict[str, Any] = {"reason": "no evidence yet", "k": 0}
+        self._E = np.zeros((n, n))
+        self.min_excitation = 2.0
+
+    @property
+    def identification_pairs(self) -> int:
+        """Pairs of the identification phase (0 without one): the shortest window."""
+        return self._lengths[0] if self.identify else 0
+
+    # ------------------------------------------------------------------ update
+    def update(self, dtheta: Any, dx: Any) -> bool:
+        """Feed one consecutive pair: the control estimate (eq. 4) and the evidence.
+
+        Args:
+            dtheta: (n,) joint displacement over the step, rad | m.
+            dx: (m,) sensor change over the same step, task units (px).
+
+        Returns:
+            Whether the control estimate applied the update (see JacobianEstimator).
+
+        Raises:
+            ShapeError, NonFiniteError: bad input (nothing is changed).
+        """
+        accepted = self._control.update(dtheta, dx)  # validates before any change
+        h = np.asarray(dtheta, dtype=float)
+        i = self._next
+        self._H[i] = h
+        self._Y[i] = np.asarray(dx, dtype=float)
+        self._next = (i + 1) % self.window
+        self._filled = min(self._filled + 1, self.window)
+        self._pairs += 1
+        s = float(h.dot(h))
+        if s > 0.0:
+            self._E += np.outer(h, h) / s
+        if accepted:
+            self._Jc = self._svc = None
+        latched = self._N.shape[1] > 0
+        if latched:
+            self._drift_q += h
+            self._moved = float(np.linalg.norm(self._drift_q))
+        # latched, a check as soon as the plant has moved ``stale`` rad since the
+        # statement was last renewed (it is about the configuration it was made at)
+        if not self._pairs % self.refresh or (latched and self._moved >= self.stale):
+            self._check()
+        return accepted
+
+    def _recent(self, L: int) -> tuple[np.ndarray, np.ndarray]:
+        """The last L pairs, oldest first."""
+        idx = (self._next - L + np.arange(L)) % self.window
+        return self._H[idx], self._Y[idx]
+
+    def fits(self) -> list[WindowFit]:
+        """The fits of the nested recent windows that are full, shortest first: for
+        each length, J drifting linearly along it (its J is the plant at the newest
+        pair), then constant J."""
+        out = []
+        for length in self._lengths:
+            if length <= self._filled:
+                H, Y = self._recent(length)
+                out.append(fit_window(H, Y, drift=True))
+                out.append(fit_window(H, Y))
+        return out
+
+    # ------------------------------------------------------------------ the check
+    def _check(self) -> None:
+        fits = self.fits()
+        if not fits:
+            return
+        n = self._n
+        kw = {"resolution": self.resolution, "tilt": self.tilt, "confidence": self.confidence}
+        k = self._N.shape[1]
+        best: tuple[int, np.ndarray | None] = (0, None)
+        for j in range(n - 1, 0, -1):  # most directions first
+            N = self._certified(fits, j, kw)
+            if N is not None:
+                best = (j, N)
+                break
+        if k == 0:
+            self._detect(*best)
+        else:
+            self._latched(best[0], best[1], fits, kw)
+        self._plan(fits[-1], kw)
+
+    def _certified(
+        self, fits: list[WindowFit], j: int, kw: dict[str, float], near: np.ndarray | None = None
+    ) -> np.ndarray | None:
+        """The freshest j-dim subspace two fits agree is redundant, or None.
+
+        A fit proposes its j trailing directions (with ``near``: the extrapolated
+        ones of a drifting fit, closest to ``near``) and certifies them; a second fit
+        with a different bias must certify the same directions when detecting, or
+        when the plant has moved along the latched directions since the last renewal
+        (a lower task turning the null space; for a drifting fit
+        the next longer drifting one, or for the longest the constant fit of its
+        window; for a constant fit the constant fit of the next length, or the
+        previous one for the longest): a plant that changes faster
+        than the windows follow fools one model, not two. The constant fit proposes
+        only when its drifting twin saw no significant change.
+        """
+        n = self._n
+        drift = fits[0::2]
+        const = fits[1::2]
+        for i, (fd, fc) in enumerate(zip(drift, const, strict=True)):
+            longer = drift[i + 1] if i + 1 < len(drift) else fc
+            # a constant fit's partner: another length (its drifting twin saw no change)
+            partner = const[i + 1] if i + 1 < len(const) else const[max(i - 1, 0)]
+            for f, other in ((fd, longer), (fc, partner if partner is not fc else fd)):
+                if f is fc and fd.moved(fc.V[:, n - j :], self.confidence) > 0.0:
+                    continue
+                T = f.V[:, n - j :] if near is None or f is fc else _ahead(f, self.refresh, j)
+                if near is not None:
+                    T = _closest(T, near)
+                if not _verdict(f, j, directions=T, rule=kw).certified:
+                    continue
+                if (near is not None and not self._along_N()) or _verdict(
+                    other, j, directions=T, rule=kw
+                ).certified:
+                    return T
+        return None
+
+    def _detect(self, kb: int, N: np.ndarray | None) -> None:
+        if kb == 0 or N is None:
+            self._pending = 0
+            return
+        self._pending = self._pending + 1 if kb == self._pending_k else 1
+        self._pending_k = kb
+        if self._pending >= self.confirm:
+            self._renewed()
+            self._set_N(N, "detect")
+            self._pending = 0
+
+    def _latched(
+        self, kb: int, N: np.ndarray | None, fits: list[WindowFit], kw: dict[str, float]
+    ) -> None:
+        k = self._N.shape[1]
+        if kb > k and N is not None:
+            self._pending = self._pending + 1 if kb == self._pending_k else 1
+            self._pending_k = kb
+            if self._pending >= self.grow_confirm:
+                self._renewed()
+                self._set_N(N, "detect")
+                self._pending = 0
+                return
+        else:
+            self._pending = 0
+        # follow the configuration: the freshest subspace two fits keep certifying (at
+        # the looser keep_tilt and twice the resolution), closest to the latched one
+        keep = dict(kw, tilt=self.keep_tilt, resolution=2.0 * self.resolution)
+        T = self._certified(fits, k, keep, near=self._N)
+        if T is not None:
+            self._renewed()
+            self._set_N(T, None)
+            return
+        # no pair of fits renews the statement: release on evidence that the spared
+        # span moves the task (a drifting fit's lower bound of ‖J N‖ above the
+        # threshold), or once the plant has moved ``stale`` rad since the last renewal
+        against = any(
+            f.drift
+            and _verdict(f, k, directions=self._N, rule=keep).reason == "candidate moves the task"
+            for f in fits
+        )
+        if against or self._moved >= self.stale:
+            self.release()
+
+    def _along_N(self) -> bool:
+        """Whether the plant moved along the latched N by more than stale / 2 since the
+        statement was renewed (net, so a dither does not count)."""
+        return float(np.linalg.norm(self._N.T @ self._drift_q)) > 0.5 * self.stale
+
+    def _renewed(self) -> None:
+        """The statement was made (again) at this configuration."""
+        self._moved = 0.0
+        self._drift_q = np.zeros(self._n)
+
+    def _set_N(self, N: np.ndarray, kind: str | None) -> None:
+        Q, _ = np.linalg.qr(N)
+        Q = np.ascontiguousarray(Q)
+        Q.flags.writeable = False
+        self._N = Q
+        self._Jc = self._svc = None
+        if kind is not None:
+            self._events.append(DetectionEvent(self._pairs, kind, Q, "certified"))
+
+    def release(self) -> None:
+        """Drop the latched redundancy (records a release event)."""
+        if self._N.shape[1] == 0:
+            return
+        N = np.zeros((self._n, 0))
+        N.flags.writeable = False
+        self._N = N
+        self._moved = 0.0
+        self._drift_q = np.zeros(self._n)
+        self._Jc = self._svc = None
+        self._events.append(DetectionEvent(self._pairs, "release", N, "certified"))
+
+    # ------------------------------------------------------------ designed excitation
+    def _plan(self, fit: WindowFit, kw: dict[str, float]) -> None:
+        """Which trailing directions to excite next, and how much (see the module doc)."""
+        n = self._n
+        k = self._N.shape[1]
+        top: Verdict | None = None
+        for j in range(n - 1, k, -1):
+            v = _verdict(fit, j, rule=kw)
+            if v.reason != "candidate moves the task":
+                top = v
+                break
+        # the status: the largest candidate not known to move the task
+        first = top if top is not None else (_verdict(fit, k + 1, rule=kw) if k + 1 < n else None)
+        self._status = {
+            "reason": "latched" if first is None else first.reason,
+            "k": k,
+            "upper": None if first is None else first.upper,
+            "threshold": None if first is None else first.threshold,
+            "noise": fit.noise,
+            "window": fit.samples,
+        }
+        D = np.zeros((n, 0))
+        if top is not None:
+            D = top.directions[:, : top.k - k]  # the undecided ones, beyond the latched
+        # kept directions the window has not resolved (the weakest kept σ must be
+        # known to be large): excited too, at the image cost ``budget``
+        c = fit.margin(1, self.confidence)
+        r = n - (top.k if top is not None else k)
+        weak = [
+            j
+            for j in range(min(r, n))
+            if c * fit.standard_error(fit.V[:, j : j + 1]) > 0.1 * fit.singular_values[j]
+        ]
+        if weak:
+            D = np.hstack([fit.V[:, weak], D])
+        if k:
+            D = _drop(D, self._N)
+            if self.maintain:  # keep the certificate fresh along what is spared
+                D = np.hstack([D, self._N])
+        if D.shape[1] == 0:
+            self._request = (D, np.zeros(0))
+            return
+        amps = []
+        for i in range(D.shape[1]):
+            d = D[:, i : i + 1]
+            ub = float(np.linalg.norm(fit.J @ d)) + c * fit.standard_error(d)
+            a = self.budget / ub if ub > 0.0 else self.amplitude
+            amps.append(min(self.amplitude, max(self.min_fraction * self.amplitude, a)))
+        self._request = (D, np.array(amps))
+
+    def excitation_request(self) -> tuple[np.ndarray, np.ndarray]:
+        """(D (n, j) orthonormal directions, (j,) amplitudes, rad | m) to excite now."""
+        return self._request
+
+    # ------------------------------------------------------------------ state
+    @property
+    def J(self) -> np.ndarray:
+        """(m, n) control estimate truncated to the latched rank, Ĵ (I − N Nᵀ), read-only."""
+        c = self._Jc
+        if c is None:
+            Jr = self._control.J
+            N = self._N
+            c = Jr - (Jr @ N) @ N.T if N.shape[1] else np.array(Jr)
+            c.flags.writeable = False
+            self._Jc = c
+        return c
+
+    @property
+    def singular_values(self) -> np.ndarray:
+        """Singular values of :attr:`J`, descending."""
+        if self._svc is None:
+            s = np.linalg.svd(self.J, compute_uv=False)
+            s.flags.writeable = False
+            self._svc = s
+        return self._svc
+
+    @property
+    def redundant_directions(self) -> np.ndarray:
+        """(n, k) orthonormal basis of the certified, latched redundancy."""
+        return self._N
+
+    @property
+    def unknown_directions(self) -> np.ndarray:
+        """(n, j) directions still being excited (not yet decided)."""
+        return self._request[0]
+
+    @property
+    def rank(self) -> int:
+        """n − k."""
+        return self._n - self._N.shape[1]
+
+    @property
+    def detections(self) -> list[DetectionEvent]:
+        """Detection and release events, in order (a copy)."""
+        return list(self._events)
+
+    @property
+    def status(self) -> dict[str, Any]:
+        """Why nothing (more) is spared: ``reason`` (evidence.REASONS, or "latched",
+        "no evidence yet"), ``k`` latched, ``upper`` and ``threshold`` of the next
+        candidate (px/rad), ``noise`` σ̂ (px), ``window`` (pairs of the longest fit)."""
+        return dict(self._status)
+
+    @property
+    def steps(self) -> int:
+        """Pairs fed so far."""
+        return self._pairs
+
+    @property
+    def noise(self) -> float:
+        """σ̂ of the longest fit at the last check, px (0 before)."""
+        return float(self._status.get("noise") or 0.0)
+
+    @property
+    def excitation(self) -> np.ndarray:
+        """(n, n) Σ Δθ Δθᵀ / |Δθ|² over all pairs (step-equivalents)."""
+        return np.array(self._E)
+
+    @property
+    def detector(self) -> CertifiedEstimator:
+        """Itself: the detection is part of this estimator (``min_excitation`` for Probe)."""
+        return self
+
+    @property
+    def control(self) -> JacobianEstimator:
+        """The control estimate (read it, do not feed it)."""
+        return self._control
+
+    @property
+    def d(self) -> np.ndarray:
+        """The control estimate's UD pivots, rad⁻²."""
+        return self._control.d
+
+    @property
+    def covariance(self) -> str:
+        """The control estimate's covariance form."""
+        return self._control.covariance
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(m, n)."""
+        return self._m, self._n
+
+    def copy(self) -> CertifiedEstimator:
+        """An independent deep copy."""
+        return copy.deepcopy(self)
+
+    def __repr__(self) -> str:
+        return (
+            f"CertifiedEstimator(m={self._m}, n={self._n}, window={self.window}, "
+            f"rank={self.rank}, status={self._status.get('reason')!r})"
+        )
+
+
+def _verdict(
+    fit: WindowFit, k: int, directions: np.ndarray | None = None, *, rule: dict[str, float]
+) -> Verdict:
+    """certify() with a rule {resolution, tilt, confidence}."""
+    return certify(
+        fit,
+        k,
+        resolution=rule["resolution"],
+        tilt=rule["tilt"],
+        confidence=rule["confidence"],
+        directions=directions,
+    )
+
+
+def _drop(D: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """D with span(N) projected out, re-orthonormalised (empty if nothing is left)."""
+    R = D - N @ (N.T @ D)
+    U, s, _ = np.linalg.svd(R, full_matrices=False)
+    return U[:, s > 1e-6]
+
+
+def _ahead(fit: WindowFit, pairs: int, k: int) -> np.ndarray:
+    """The k trailing right singular vectors of the drifting fit's J extrapolated
+    ``pairs`` past its newest pair (half way to the next check's), J_end + J′ h / W."""
+    if fit.change is None:
+        return fit.V[:, fit.shape[1] - k :]
+    J = fit.J + fit.change * (0.5 * pairs / fit.samples)
+    _, _, Vt = np.linalg.svd(J, full_matrices=True)
+    return Vt[Vt.shape[0] - k :].T
