@@ -43,9 +43,9 @@ from sparedof.estimation.detectors import DetectionEvent
 from sparedof.estimation.estimator import JacobianEstimator
 from sparedof.estimation.evidence import Verdict, WindowFit, certify, fit_window
 
-#: Default resolution: a direction that moves the task by less than this fraction of
-#: σ₁ is redundant (real directions down to twice it are kept).
-RESOLUTION = 0.01
+#: Default resolution: a direction is spared only if it is shown to move the task by
+#: less than this fraction of σ₁ (a real direction at 0.02 σ₁ or more is kept).
+RESOLUTION = 0.02
 #: Default tilt: the spared span within asin(0.07) ≈ 4° of the truth (towards σ_r).
 TILT = 0.07
 #: Default keep_tilt: a latched span must stay within asin(0.15) ≈ 8.6° (wrong is 10°).
@@ -84,7 +84,7 @@ class CertifiedEstimator:
         resolution: count resolution, fraction of σ₁ (default RESOLUTION).
         tilt: direction resolution, fraction of the weakest kept σ (default TILT).
         keep_tilt: the looser tilt a latched redundancy must keep certifying at every
-            check (with twice the resolution), or it is released (hysteresis; default
+            check (with 1.5 times the resolution), or it is released (hysteresis; default
             KEEP_TILT).
         confidence: z of every bound (default 3).
         confirm: consecutive certifying checks before a detection (default 2).
@@ -336,8 +336,8 @@ class CertifiedEstimator:
         else:
             self._pending = 0
         # follow the configuration: the freshest subspace two fits keep certifying (at
-        # the looser keep_tilt and twice the resolution), closest to the latched one
-        keep = dict(kw, tilt=self.keep_tilt, resolution=2.0 * self.resolution)
+        # the looser keep_tilt and 1.5 times the resolution), closest to the latched one
+        keep = dict(kw, tilt=self.keep_tilt, resolution=1.5 * self.resolution)
         T = self._certified(fits, k, keep, near=self._N)
         if T is not None:
             self._renewed()
