@@ -21,6 +21,7 @@ Robots by name (:meth:`Robot.load`) come from two places:
 from __future__ import annotations
 
 import math
+import os
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from sparedof.checks import as_vector, readonly
 from sparedof.errors import (
     ConfigurationError,
     FrameNotFound,
@@ -36,9 +38,7 @@ from sparedof.errors import (
     ModelError,
     ModelFileNotFound,
     RobotNotFound,
-    ShapeError,
     UnsupportedJointError,
-    check_finite,
 )
 
 if TYPE_CHECKING:  # pinocchio is imported lazily, inside the functions that need it
@@ -155,25 +155,39 @@ def _joint_kind(shortname: str, nq: int, nv: int) -> str | None:
     return None
 
 
-def _as_vector(name: str, value: Any, n: int) -> np.ndarray:
-    """``value`` as a finite float vector of length ``n`` (not copied if it is one)."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (n,):
-        # the hot path: a plain-float sum tells finite (it overflows, silently, only
-        # for values near 1e308; the full check below then decides)
-        if math.isfinite(sum(value.tolist())):
-            return value
-        check_finite(name, value)
-        return value
-    a = np.asarray(value, dtype=float)
-    if a.shape != (n,):
-        raise ShapeError(name, f"({n},)", a.shape)
-    check_finite(name, a)
-    return a
+_URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.flags.writeable = False
-    return a
+def _check_urdf_text(urdf: Path) -> None:
+    """Read and parse the URDF before Pinocchio does, for errors that say what is wrong.
+
+    Raises:
+        ModelError: unreadable (permissions ...), not XML, or no ``<robot>`` root.
+        UnsupportedJointError: a joint type URDF does not define (``spherical`` ...).
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        text = urdf.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"cannot read URDF {str(urdf)!r}: {exc.strerror}") from None
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        line, col = exc.position
+        raise ModelError(
+            f"URDF {str(urdf)!r} is not valid XML (line {line}, column {col})"
+        ) from None
+    if root.tag != "robot":
+        raise ModelError(f"URDF {str(urdf)!r} has no <robot> root element (found <{root.tag}>)")
+    for joint in root.findall("joint"):  # direct children: <transmission> has <joint> too
+        kind = joint.get("type")
+        if kind is not None and kind not in _URDF_JOINT_TYPES:
+            raise UnsupportedJointError(
+                f"URDF {str(urdf)!r}: joint {joint.get('name')!r} has type {kind!r}; sparedof "
+                "handles revolute, continuous and prismatic joints (fixed ones are merged); "
+                "model a spherical joint as three revolute joints"
+            )
 
 
 class Robot:
@@ -261,11 +275,11 @@ class Robot:
         q_min[q_min < -1e10] = -np.inf
         q_max[q_max > 1e10] = np.inf
         v_max[v_max > 1e10] = np.inf
-        self.q_min = _readonly(q_min)
-        self.q_max = _readonly(q_max)
-        self.v_max = _readonly(v_max)
+        self.q_min = readonly(q_min)
+        self.q_max = readonly(q_max)
+        self.v_max = readonly(v_max)
         neutral = self.from_pinocchio(pin.neutral(m))
-        self.q_neutral = _readonly(np.clip(neutral, q_min, q_max))
+        self.q_neutral = readonly(np.clip(neutral, q_min, q_max))
 
         # A private Data for the cached kinematics, so that a user working on
         # ``robot.data`` can never invalidate our cache behind our back.
@@ -299,16 +313,20 @@ class Robot:
 
         Raises:
             ModelFileNotFound: ``path`` does not exist.
-            ModelError: the URDF cannot be parsed, or a mesh cannot be resolved.
+            ModelError: the URDF cannot be read (the OS's reason) or parsed (not XML,
+                no ``<robot>``), or a mesh cannot be resolved.
             JointNotFound: a locked joint is not in the model (lists the valid ones).
             UnsupportedJointError: a joint that is not 1-DoF remains after locking.
         """
         import pinocchio as pin
 
+        if not isinstance(path, (str, os.PathLike)):
+            raise ModelError(f"a URDF path must be a str or a Path, got {type(path).__name__}")
         urdf = Path(path).expanduser()
         if not urdf.is_file():
             raise ModelFileNotFound(f"URDF file not found: {str(urdf)!r}")
         urdf = urdf.resolve()
+        _check_urdf_text(urdf)
         if package_dirs is None:
             # package://pkg/... resolves against a folder that holds pkg: try the
             # URDF's ancestors (example-robot-data's URIs need the 4th one, share/)
@@ -521,7 +539,7 @@ class Robot:
         Raises:
             ShapeError: wrong length. NonFiniteError: NaN or inf.
         """
-        return _as_vector("q", q, self.nv)
+        return as_vector("q", q, self.nv)
 
     def to_pinocchio(self, q: Any) -> np.ndarray:
         """Pinocchio's configuration (length ``model.nq``) for joint coordinates ``q``."""
@@ -544,7 +562,7 @@ class Robot:
 
     def from_pinocchio(self, q_pin: Any) -> np.ndarray:
         """Joint coordinates ``q`` (length ``nv``) of a Pinocchio configuration."""
-        qp = _as_vector("q_pin", q_pin, self.model.nq)
+        qp = as_vector("q_pin", q_pin, self.model.nq)
         if self._simple:
             return qp
         out = np.empty(self.nv)
@@ -656,7 +674,7 @@ class Robot:
             offset: (3,) the point in the frame's coordinates, m (default: its origin).
         """
         fid = self.frame_id(frame)
-        off = None if offset is None else _as_vector("offset", offset, 3)
+        off = None if offset is None else as_vector("offset", offset, 3)
         return self._point(self.check_q(q), fid, off)
 
     def frame_jacobian(self, q: Any, frame: str | int) -> np.ndarray:
@@ -677,7 +695,7 @@ class Robot:
             offset: (3,) the point in the frame's coordinates, m (default: its origin).
         """
         fid = self.frame_id(frame)
-        off = None if offset is None else _as_vector("offset", offset, 3)
+        off = None if offset is None else as_vector("offset", offset, 3)
         return self._point_jacobian(self.check_q(q), fid, off)
 
     def clip(self, q: Any) -> np.ndarray:
