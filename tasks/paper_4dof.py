@@ -55,7 +55,7 @@ PARAMETERS: dict[str, Any] = {
     "case": "both",  # "1", "2" or "both"
     "dt": 0.033,  # s, control and camera period
     "duration": 50.0,  # s, 10 turns of 5 s
-    "detector": "gap",  # redundancy detector of case 2
+    "detector": "gap",  # redundancy detector of case 2: gap, pivot or certified
     "covariance": "ud",  # "ud" (Bierman) or "plain" (eq. 5)
     "rho": 0.8,  # forgetting factor
     "gain": 10.0,  # 1/s, servo gain K
@@ -76,7 +76,7 @@ PARAMETERS: dict[str, Any] = {
 
 CHOICES = {
     "case": ("1", "2", "both"),
-    "detector": ("gap", "pivot"),
+    "detector": ("gap", "pivot", "certified"),
     "covariance": ("ud", "plain"),
     "solver": ("pinv", "qp"),
     "fault_joint": ("", "joint1", "joint2", "joint3", "joint4"),
@@ -89,7 +89,7 @@ THETA3 = "joint3"
 
 
 def _case(params: dict[str, Any], detect: bool) -> Run:
-    from sparedof.estimation import JacobianEstimator
+    from sparedof.estimation import CertifiedEstimator, JacobianEstimator
     from sparedof.features import paper_rig
     from sparedof.resolve import Stack
     from sparedof.sim import FeatureSensor, JointFault, Simulation, TaskTruth
@@ -104,21 +104,29 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         quantize_px=params["quantize_px"] or None,
         seed=params["seed"],
     )
-    options = {"gap": params["gap"]} if detect and params["detector"] == "gap" else {}
-    estimator = JacobianEstimator(
-        100.0 * np.vstack([np.eye(n), np.eye(n)]),
-        rho=params["rho"],
-        P0=np.eye(n),
-        covariance=params["covariance"],
-        detector=params["detector"] if detect else None,
-        **options,
-    )
+    prior = 100.0 * np.vstack([np.eye(n), np.eye(n)])  # the paper's Ĵ(0), P(0) = I
+    estimator: Any
+    if detect and params["detector"] == "certified":
+        estimator = CertifiedEstimator(
+            prior, rho=params["rho"], P0=np.eye(n), covariance=params["covariance"]
+        )
+    else:
+        options = {"gap": params["gap"]} if detect and params["detector"] == "gap" else {}
+        estimator = JacobianEstimator(
+            prior,
+            rho=params["rho"],
+            P0=np.eye(n),
+            covariance=params["covariance"],
+            detector=params["detector"] if detect else None,
+            **options,
+        )
     servo = AdaptiveVisualServo(
         sensor,
         rig.target,
         estimator,
         gain=params["gain"],
         damping=params["damping"],
+        seed=params["seed"],
         name=SERVO,
     )
     posture = AlternatingDither(
