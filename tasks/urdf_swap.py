@@ -26,8 +26,9 @@ fixed joints between them, locked joints removed):
   the estimate of the null space stays fresh; 0 turns it off); joint limits.
 
 ``--json`` gives, under ``redundancy``: ``count`` (directions found),
-``true_count`` (n − 3 for a spatial arm) and ``null_angle_deg`` (largest principal
-angle to the true null space from Pinocchio, at the end of the run).
+``true_count`` (from Pinocchio: n − 3 for a spatial arm away from singularities) and
+``null_angle_deg`` (largest principal angle to the true null space, at the end of the
+run). The controller never reads the truth; the simulator measures it for the report.
 """
 
 from __future__ import annotations
@@ -266,10 +267,13 @@ def build(params: dict[str, Any]) -> Scenario:
 
 
 def figures(logs: dict[str, Any], out: Path) -> list[Path]:
-    """Prints, per run, the directions found against n − 3."""
+    """Prints, per run, the directions found against the true count (Pinocchio, report only)."""
     for name, log in logs.items():
+        n = log.q.shape[1]
         final = (log.meta.get("final") or {}).get(SERVO, {})
         k = np.asarray(final.get("redundant_directions", []), dtype=float)
-        count = k.reshape(log.q.shape[1], -1).shape[1] if k.size else 0
-        print(f"{name}: {count} redundant directions found, expected {log.q.shape[1] - 3}")
+        count = k.reshape(n, -1).shape[1] if k.size else 0
+        t = np.asarray(final.get("true_null_space", []), dtype=float)
+        truth = t.reshape(n, -1).shape[1] if t.size else 0
+        print(f"{name}: {count} redundant directions found, true {truth}")
     return []

@@ -57,7 +57,7 @@ def test_run_errors_are_clear(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert main(["run", PAPER, "--param", "dt=fast", "--quiet"]) == 2
     assert "'dt'" in capsys.readouterr().err
     assert main(["run", PAPER, "--param", "detector=magic", "--quiet"]) == 2
-    assert "['gap', 'pivot']" in capsys.readouterr().err
+    assert "['gap', 'pivot', 'certified']" in capsys.readouterr().err
     assert main(["run", PAPER, "--param", "dt", "--quiet"]) == 2
     assert "key=value" in capsys.readouterr().err
     assert main(["run", str(tmp_path / "nope.py")]) == 2

@@ -191,7 +191,7 @@ def test_the_papers_file_is_found_and_declares_its_parameters() -> None:
     assert p["dt"] == 0.033 and p["rho"] == 0.8 and p["detector"] == "gap"
     assert p["gain"] == 10.0 and p["damping"] == 20.0 and p["posture_gain"] == 1.0
     assert p["duration"] == 50.0
-    assert set(sf.choices["detector"]) == {"gap", "pivot"}
+    assert set(sf.choices["detector"]) == {"gap", "pivot", "certified"}
     with pytest.raises(errors.ScenarioError, match=r"tasks/nothing_here\.py"):
         find_task_file("nothing_here.py")
     assert np.isclose(p["theta3_goal"], -math.pi / 3)

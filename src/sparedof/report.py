@@ -197,7 +197,7 @@ def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
     rows: list[tuple[str, list[str]]] = []
     rows.append(("", [str(summary[r].get("label") or r) for r in runs]))
     rows.append(("redundancy found at (s)", []))
-    rows.append(("redundant directions", []))
+    rows.append(("redundant directions (true)", []))
     rows.append(("null-space angle to truth (deg)", []))
     goal_keys: list[str] = []
     for r in runs:
@@ -216,7 +216,12 @@ def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
         red = s.get("redundancy") or {}
         vals = [
             _times(red.get("detection_times_s", [])) if red else "n/a",
-            _fmt(red.get("count")) if red else "n/a",
+            (
+                _fmt(red.get("count"))
+                + ("" if red.get("true_count") is None else f" ({red['true_count']})")
+            )
+            if red
+            else "n/a",
             _fmt(red.get("null_angle_deg"), 2) if red else "n/a",
         ]
         for base in goal_keys:

@@ -13,8 +13,8 @@ Composition (numpy only):
   Once latched, N follows the certified trailing subspace of the freshest fit that
   renews the statement (closest basis to the latched one); it is released when a
   fit shows ‖J N‖ above the threshold with confidence (the spared span moves the
-  task) or when the plant has moved ``stale`` rad since it was last renewed (then a
-  check runs at once, whatever ``refresh``);
+  task) or when the plant has moved ``stale`` rad (``stale_along`` along N) since it
+  was last renewed (then a check runs at once, whatever ``refresh``);
 - designed excitation: :meth:`excitation_request` names the not-yet-decided
   trailing directions and an amplitude for each, min(a_max, budget / upper bound
   of ‖J v‖) (at least a_max · ``min_fraction``): motion along a truly redundant
@@ -89,10 +89,11 @@ class CertifiedEstimator:
         confidence: z of every bound (default 3).
         confirm: consecutive certifying checks before a detection (default 2).
         grow_confirm: the same to add directions to a latched redundancy (default 4).
-        stale: joint motion (|Δθ| summed, rad | m) after which a latched statement
-            must be renewed, else it is released (default 0.05): the null space of a
-            nonlinear plant turns as it moves, so a statement is only as good as the
-            configuration it was made at.
+        stale, stale_along: net joint motion (‖ΣΔθ‖ since the last renewal, rad | m),
+            and its part along the latched N, after which a latched statement must be
+            renewed, else it is released (defaults 0.15 and 0.05): the null space of a
+            nonlinear plant turns as it moves (fastest when a lower task moves along
+            it), so a statement is only as good as the configuration it was made at.
         budget: image cost of the designed excitation per direction, task units
             (default 0.3 px).
         amplitude: a_max, largest excitation amplitude per direction, rad | m
@@ -125,7 +126,8 @@ class CertifiedEstimator:
         confidence: float = 3.0,
         confirm: int = 2,
         grow_confirm: int = 4,
-        stale: float = 0.05,
+        stale: float = 0.15,
+        stale_along: float = 0.05,
         budget: float = 0.3,
         amplitude: float = 0.01,
         min_fraction: float = 0.1,
@@ -165,6 +167,7 @@ class CertifiedEstimator:
         self.confirm = _check_positive("confirm", confirm, True)
         self.grow_confirm = _check_positive("grow_confirm", grow_confirm, True)
         self.stale = _check_positive("stale", stale)
+        self.stale_along = _check_positive("stale_along", stale_along)
         self.budget = _check_positive("budget", budget)
         self.amplitude = _check_positive("amplitude", amplitude)
         self.min_fraction = _check_positive("min_fraction", min_fraction)
@@ -232,7 +235,7 @@ class CertifiedEstimator:
             self._moved = float(np.linalg.norm(self._drift_q))
         # latched, a check as soon as the plant has moved ``stale`` rad since the
         # statement was last renewed (it is about the configuration it was made at)
-        if not self._pairs % self.refresh or (latched and self._moved >= self.stale):
+        if not self._pairs % self.refresh or (latched and self._is_stale()):
             self._check()
         return accepted
 
@@ -351,13 +354,19 @@ class CertifiedEstimator:
             and _verdict(f, k, directions=self._N, rule=keep).reason == "candidate moves the task"
             for f in fits
         )
-        if against or self._moved >= self.stale:
+        if against or self._is_stale():
             self.release()
 
+    def _is_stale(self) -> bool:
+        """Whether the plant moved ``stale`` rad, or ``stale_along`` rad along the latched
+        N (the motion that turns a null space fastest), since the last renewal."""
+        along = float(np.linalg.norm(self._N.T @ self._drift_q))
+        return self._moved >= self.stale or along >= self.stale_along
+
     def _along_N(self) -> bool:
-        """Whether the plant moved along the latched N by more than stale / 2 since the
+        """Whether the plant moved along the latched N by more than stale_along / 2 since the
         statement was renewed (net, so a dither does not count)."""
-        return float(np.linalg.norm(self._N.T @ self._drift_q)) > 0.5 * self.stale
+        return float(np.linalg.norm(self._N.T @ self._drift_q)) > 0.5 * self.stale_along
 
     def _renewed(self) -> None:
         """The statement was made (again) at this configuration."""
