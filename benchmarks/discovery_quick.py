@@ -42,10 +42,13 @@ ROBOTS: dict[str, tuple[str, str]] = {
     "ur5": (str(example_robot_data_dir() / "ur_description/urdf/ur5_robot.urdf"), "tool0"),
     "chain7": (str(ROOT / "robots/chains/chain7.urdf"), "tool"),
     "prismatic5": (str(ROOT / "robots/prismatic5/prismatic5.urdf"), "tool"),
-    "snake10": (str(ROOT / "robots/zoo/snake10.urdf"), "tool"),
-    "longwrist4": (str(ROOT / "robots/zoo/longwrist4.urdf"), "tool"),
-    "skew6": (str(ROOT / "robots/zoo/skew6.urdf"), "tool"),
+    "snake10": (str(ROOT / "robots/zoo/quick/snake10.urdf"), "tool"),
+    "longwrist4": (str(ROOT / "robots/zoo/quick/longwrist4.urdf"), "tool"),
+    "skew6": (str(ROOT / "robots/zoo/quick/skew6.urdf"), "tool"),
 }
+#: the arms of robots/zoo/ (helper "sweep"'s benchmark zoo), held out: not run while tuning
+ZOO = ("skewed6", "snake10", "longshort6", "narrow7", "coaxial6", "planar4")
+ROBOTS.update({f"zoo:{z}": (str(ROOT / f"robots/zoo/{z}/{z}.urdf"), "tool") for z in ZOO})
 
 
 def _watch(servo: Any) -> list[tuple[float, int, float, int]]:

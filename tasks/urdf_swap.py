@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.scenario import Run, Scenario
+from sparedof.scenario import Param, Run, Scenario
 
 DESCRIPTION = (
     "Any serial URDF: automatic stereo cameras, an adaptive servo on the tool point "
@@ -47,28 +47,27 @@ DESCRIPTION = (
 )
 
 PARAMETERS: dict[str, Any] = {
-    "urdf": "panda",  # a URDF path, or an example-robot-data name
-    "tool_frame": "",  # the tool frame (default: the model's last frame)
-    "q0": [0.0],  # start, rad | m ([] or [0.0] with n != 1: automatic)
-    "locked": [""],  # joints to lock: "name" (at neutral) or "name=value"
-    "package_dirs": [""],  # folders for package:// URIs
-    "offset": [0.0, 0.0, 0.0],  # m, tool point in the tool frame
-    "solver": "pinv",
-    "dt": 0.02,  # s
-    "duration": 12.0,  # s
-    "rho": 0.95,  # forgetting factor of the servo's control estimate
-    "probe_frequency": 3.0,  # Hz, lowest frequency of the dither beside the posture
-    "gain": 10.0,  # 1/s
-    "damping": 20.0,  # px/rad
-    "posture_gain": 1.0,  # 1/s
-    "dither": 0.1,  # rad/s | m/s, persistent excitation beside the posture (0: none)
-    "diameter": 0.05,  # m, the target circle
-    "period": 5.0,  # s per turn
-    "noise_px": 0.0,
-    "seed": 0,
-}
-
-CHOICES = {"solver": ("pinv", "qp")}
+    "urdf": Param("panda", "", "a URDF path, or an example-robot-data name"),
+    "tool_frame": Param("", "", "the tool frame (empty: the model's last frame)"),
+    "q0": Param([0.0], "rad | m", "start ([] or [0.0] with n != 1: automatic)"),
+    "locked": Param([""], "", "joints to lock: name (at neutral) or name=value"),
+    "package_dirs": Param([""], "", "folders for package:// URIs"),
+    "offset": Param([0.0, 0.0, 0.0], "m", "tool point in the tool frame"),
+    "solver": Param("pinv", "", "stack resolution", choices=("pinv", "qp")),
+    "dt": Param(0.02, "s", "control and camera period", low=1e-4, high=1.0),
+    "duration": Param(12.0, "s", "simulated time", low=0.0),
+    "probe_frequency": Param(3.0, "Hz", "lowest frequency of the posture's dither", low=0.0),
+    "rho": Param(0.95, "", "forgetting factor of the servo's control estimate", low=0.0, high=1.0),
+    "gain": Param(10.0, "1/s", "servo gain", low=0.0),
+    "damping": Param(20.0, "px/rad", "damped least squares of the servo level", low=0.0),
+    "posture_gain": Param(1.0, "1/s", "gain of the posture task", low=0.0),
+    "dither": Param(0.1, "rad/s | m/s", "excitation beside the posture (0: none)", low=0.0),
+    "diameter": Param(0.05, "m", "the target circle", low=0.0),
+    "period": Param(5.0, "s", "time per turn of the circle", low=1e-3),
+    "noise_px": Param(0.0, "px", "camera noise, standard deviation", low=0.0),
+    "quantize_px": Param(0.0, "px", "pixel grid of the camera (0: none)", low=0.0),
+    "seed": Param(0, "", "seed of the camera noise"),
+}  # fmt: skip
 
 SERVO, POSTURE = "servo", "posture"
 
@@ -221,7 +220,12 @@ def build(params: dict[str, Any]) -> Scenario:
     features = ImageFeatures(cams, FramePoints(robot, frame, [offset]))
     target = ImageTarget(cams, [p0], path)
     servo = AdaptiveVisualServo(
-        FeatureSensor(features, noise_px=params["noise_px"], seed=params["seed"]),
+        FeatureSensor(
+            features,
+            noise_px=params["noise_px"],
+            quantize_px=params["quantize_px"] or None,
+            seed=params["seed"],
+        ),
         target,
         estimator,
         gain=params["gain"],

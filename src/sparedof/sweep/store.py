@@ -14,10 +14,9 @@ A record's ``status`` is ``ok`` (it ran), ``failed`` (the scenario raised: its
 died on every attempt, or the sweep was cut before it ran). ``ok`` and ``failed``
 records are complete: a re-run of the sweep skips them; ``lost`` ones run again.
 
-Atomic: each file is written to a temporary file in the same folder, flushed, then
-renamed over its name, so a sweep killed at any moment leaves whole records only.
-(``sparedof.atomic`` was not on main when this was written; this is its minimal
-local form, to be replaced by it.)
+Atomic: every file goes through ``sparedof.atomic`` (a temporary file in the same
+folder, flushed, renamed over the name), so a sweep killed at any moment leaves
+whole records only.
 """
 
 from __future__ import annotations
@@ -55,7 +54,11 @@ def to_json(data: Any) -> str:
 
 
 def write_atomic(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (:func:`sparedof.atomic.write_bytes`)."""
+    """Write ``data`` to ``path`` atomically (``sparedof.atomic.write_bytes``).
+
+    Raises:
+        OutputError: the file cannot be written (full disk, permissions ...).
+    """
     from sparedof.atomic import write_bytes
 
     return write_bytes(path, data)

@@ -48,8 +48,12 @@ class Posture(Task):
         name: task name.
 
     Raises:
-        ConfigurationError: a target beyond ±1e6 (rad | m), a joint selected twice
-            or none.
+        ConfigurationError: n <= 0, an index out of range, a target beyond ±1e6
+            (rad | m), a joint selected twice or none, joints/mask with a mapping, or
+            both joints and mask.
+        JointNotFound: an unknown joint name (lists the valid ones).
+        ShapeError, NonFiniteError: a target vector or mask of the wrong shape, or
+            non-finite targets.
     """
 
     def __init__(
