@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.estimation.covariance import CovarianceKind
 from sparedof.estimation.detectors import DetectionEvent
 from sparedof.estimation.estimator import JacobianEstimator
 from sparedof.estimation.evidence import Verdict, WindowFit, certify, fit_window
@@ -116,7 +117,7 @@ class CertifiedEstimator:
         J0: Any,
         rho: float = 0.95,
         P0: Any = None,
-        covariance: str = "ud",
+        covariance: CovarianceKind = "ud",
         *,
         window: int | None = None,
         refresh: int = 5,
