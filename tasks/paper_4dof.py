@@ -54,7 +54,9 @@ PARAMETERS: dict[str, Any] = {
     "case": Param("both", "", "1: no detection, 2: with it + posture", choices=("1", "2", "both")),
     "dt": Param(0.033, "s", "control and camera period", low=1e-4, high=1.0),
     "duration": Param(50.0, "s", "simulated time (10 turns of 5 s)", low=0.0),
-    "detector": Param("gap", "", "redundancy detector of case 2", choices=("gap", "pivot")),
+    "detector": Param(
+        "gap", "", "redundancy detector of case 2", choices=("gap", "pivot", "certified")
+    ),
     "covariance": Param("ud", "", "ud (Bierman) or plain (eq. 5)", choices=("ud", "plain")),
     "rho": Param(0.8, "", "forgetting factor of the estimator", low=0.0, high=1.0),
     "gain": Param(10.0, "1/s", "servo gain K", low=0.0),
@@ -79,7 +81,7 @@ THETA3 = "joint3"
 
 
 def _case(params: dict[str, Any], detect: bool) -> Run:
-    from sparedof.estimation import JacobianEstimator
+    from sparedof.estimation import CertifiedEstimator, JacobianEstimator
     from sparedof.features import paper_rig
     from sparedof.resolve import Stack
     from sparedof.sim import FeatureSensor, JointFault, Simulation, TaskTruth
@@ -94,21 +96,29 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         quantize_px=params["quantize_px"] or None,
         seed=params["seed"],
     )
-    options = {"gap": params["gap"]} if detect and params["detector"] == "gap" else {}
-    estimator = JacobianEstimator(
-        100.0 * np.vstack([np.eye(n), np.eye(n)]),
-        rho=params["rho"],
-        P0=np.eye(n),
-        covariance=params["covariance"],
-        detector=params["detector"] if detect else None,
-        **options,
-    )
+    prior = 100.0 * np.vstack([np.eye(n), np.eye(n)])  # the paper's Ĵ(0), P(0) = I
+    estimator: Any
+    if detect and params["detector"] == "certified":
+        estimator = CertifiedEstimator(
+            prior, rho=params["rho"], P0=np.eye(n), covariance=params["covariance"]
+        )
+    else:
+        options = {"gap": params["gap"]} if detect and params["detector"] == "gap" else {}
+        estimator = JacobianEstimator(
+            prior,
+            rho=params["rho"],
+            P0=np.eye(n),
+            covariance=params["covariance"],
+            detector=params["detector"] if detect else None,
+            **options,
+        )
     servo = AdaptiveVisualServo(
         sensor,
         rig.target,
         estimator,
         gain=params["gain"],
         damping=params["damping"],
+        seed=params["seed"],
         name=SERVO,
     )
     posture = AlternatingDither(

@@ -16,18 +16,19 @@ fixed joints between them, locked joints removed):
 
 - two fixed cameras, placed automatically (``sparedof.placement.place_stereo``) to see
   the tool point's workspace around q0 with the target circle inside both images;
-- a probe (``sparedof.tasks.Probe``) that excites every joint direction for
-  ``probe_time`` s while the tasks below are off: the n × 4 prior Ĵ(0) cannot drive
-  n − 4 of them, and unknown is not redundant;
 - an adaptive visual servo on the tool point (4 features: rank 3) tracking a small
-  circle. A spatial arm with n ≥ 3 joints must find n − 3 redundant directions;
+  circle, with the library's defaults: no prior (Ĵ(0) = 0), it identifies its
+  Jacobian by small exploratory motions first (the target holds still meanwhile),
+  then spares only the directions its evidence certifies
+  (``sparedof.estimation.CertifiedEstimator``; docs/notes/discovery.md);
 - a posture task (hold the start posture) in the detected null space, with a small
   multisine beside it (``dither``: persistent excitation of the spared directions, so
   the estimate of the null space stays fresh; 0 turns it off); joint limits.
 
 ``--json`` gives, under ``redundancy``: ``count`` (directions found),
-``true_count`` (n − 3 for a spatial arm) and ``null_angle_deg`` (largest principal
-angle to the true null space from Pinocchio, at the end of the run).
+``true_count`` (from Pinocchio: n − 3 for a spatial arm away from singularities) and
+``null_angle_deg`` (largest principal angle to the true null space, at the end of the
+run). The controller never reads the truth; the simulator measures it for the report.
 """
 
 from __future__ import annotations
@@ -55,14 +56,8 @@ PARAMETERS: dict[str, Any] = {
     "solver": Param("pinv", "", "stack resolution", choices=("pinv", "qp")),
     "dt": Param(0.02, "s", "control and camera period", low=1e-4, high=1.0),
     "duration": Param(12.0, "s", "simulated time", low=0.0),
-    "probe_time": Param(0.0, "s", "identification phase (0: automatic)", low=0.0),
-    "probe_amplitude": Param(0.3, "rad/s | m/s", "probe speed per joint", low=0.0),
-    "probe_frequency": Param(3.0, "Hz", "lowest frequency of the probe's multisine", low=0.0),
-    "prior": Param(1000.0, "px/rad", "initial estimate Ĵ(0) = prior · [I₄ 0]"),
-    "rho": Param(0.8, "", "forgetting factor of the estimator", low=0.0, high=1.0),
-    "gap": Param(0.1, "", "gap detector threshold σ_{r+1}/σ_r", low=0.0, high=1.0),
-    "refresh": Param(0, "steps", "detector period (0: max(5, n // 4))", low=0),
-    "track_gap": Param(0.3, "", "re-estimate latched directions while σ_{r+1}/σ_r < this", low=0.0),
+    "probe_frequency": Param(3.0, "Hz", "lowest frequency of the posture's dither", low=0.0),
+    "rho": Param(0.95, "", "forgetting factor of the servo's control estimate", low=0.0, high=1.0),
     "gain": Param(10.0, "1/s", "servo gain", low=0.0),
     "damping": Param(20.0, "px/rad", "damped least squares of the servo level", low=0.0),
     "posture_gain": Param(1.0, "1/s", "gain of the posture task", low=0.0),
@@ -178,12 +173,12 @@ def start_configuration(robot: Any, frame: str, offset: np.ndarray, seed: int = 
 def build(params: dict[str, Any]) -> Scenario:
     """One run on the robot the parameters name."""
     from sparedof.errors import ShapeError
-    from sparedof.estimation import JacobianEstimator
+    from sparedof.estimation import CertifiedEstimator
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
     from sparedof.placement import place_stereo
     from sparedof.resolve import Level, Stack
-    from sparedof.sim import FeatureSensor, Simulation, TaskSwitch, TaskTruth
-    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture, Switchable
+    from sparedof.sim import FeatureSensor, Simulation, TaskTruth
+    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
     from sparedof.tasks.probe import Probe
     from sparedof.trajectories import Circle
 
@@ -200,8 +195,10 @@ def build(params: dict[str, Any]) -> Scenario:
         raise ShapeError(f"q0 of {robot.name!r} (joints {robot.joint_names})", f"({n},)", q0.shape)
     q0 = np.clip(q0, robot.q_min, robot.q_max)
     dt = params["dt"]
-    # the identification needs more than linear time in n: 8 n dt up to 14 joints, then n²
-    hold = params["probe_time"] or max(1.0, 8.0 * n * dt * max(1.0, n / 14.0))
+    estimator = CertifiedEstimator(np.zeros((4, n)), rho=params["rho"])
+    # the servo identifies its Jacobian first (exploratory motion until the shortest
+    # evidence window is full); the target holds still meanwhile
+    hold = (estimator.identification_pairs + 2) * dt
 
     p0 = robot.frame_position(q0, frame, offset)
     # the circle starts at the tool point, in the vertical plane facing the cameras
@@ -221,21 +218,6 @@ def build(params: dict[str, Any]) -> Scenario:
     )
     cams = placement.cameras
     features = ImageFeatures(cams, FramePoints(robot, frame, [offset]))
-    prior = np.zeros((4, n))
-    prior[:, : min(4, n)] = params["prior"] * np.eye(4)[:, : min(4, n)]
-    estimator = JacobianEstimator(
-        prior,
-        noise_px=params["noise_px"],  # the simulated camera's noise, known here
-        rho=params["rho"],
-        P0=1e4 * np.eye(n),
-        detector="gap",
-        gap=params["gap"],
-        d_max=1e7,
-        release_ratio=1.0,
-        track_gap=params["track_gap"],
-        refresh=params["refresh"] or max(5, n // 4),
-        min_steps=round(hold / dt) + 50,
-    )
     target = ImageTarget(cams, [p0], path)
     servo = AdaptiveVisualServo(
         FeatureSensor(
@@ -248,39 +230,25 @@ def build(params: dict[str, Any]) -> Scenario:
         estimator,
         gain=params["gain"],
         damping=params["damping"],
+        seed=params["seed"],
         name=SERVO,
     )
     posture = Posture(robot, q0, gain=params["posture_gain"], name=POSTURE)
-    probe = Probe(
-        estimator,
-        amplitude=params["probe_amplitude"],
-        frequency=params["probe_frequency"],
-        directions="all",
-        duration=hold,
-        threshold=1e9,
-        seed=params["seed"],
-    )
-    lowest: Any = Switchable(posture, on=False)
+    lowest: Any = posture
     if params["dither"] > 0:
         # persistent excitation in what the servo spares: the posture's level also asks
-        # for a small multisine, so the estimator keeps seeing that motion along N does
-        # nothing (without it P winds up there and the estimate of N drifts)
+        # for a small multisine, so the evidence keeps seeing that motion along N does
+        # nothing (it moves only in what the servo spares: it costs the servo nothing)
         dither = Probe.dither(
             estimator, params["dither"], params["probe_frequency"], seed=params["seed"] + 1
         )
-        lowest = Level([lowest, Switchable(dither, on=False)], name="posture+dither")
-    stack = Stack(
-        [probe, Switchable(servo, on=False), lowest],
-        limits=[JointLimits(robot)],
-        solver=params["solver"],
-    )
+        lowest = Level([posture, dither], name="posture+dither")
+    stack = Stack([servo, lowest], limits=[JointLimits(robot)], solver=params["solver"])
     sim = Simulation(
         robot,
         stack,
         dt=dt,
         q0=q0,
-        events=[TaskSwitch(hold, SERVO), TaskSwitch(hold, POSTURE)]
-        + ([TaskSwitch(hold, "dither")] if params["dither"] > 0 else []),
         truth=[TaskTruth(SERVO, features, target)],
         meta={
             "name": robot.name,
@@ -288,7 +256,6 @@ def build(params: dict[str, Any]) -> Scenario:
             "tool_frame": frame,
             "cameras_placement": placement.describe(),
             "probe_time_s": hold,
-            "expected_redundancy": n - 3,
         },
     )
     run = Run(
@@ -304,10 +271,13 @@ def build(params: dict[str, Any]) -> Scenario:
 
 
 def figures(logs: dict[str, Any], out: Path) -> list[Path]:
-    """Prints, per run, the directions found against n − 3."""
+    """Prints, per run, the directions found against the true count (Pinocchio, report only)."""
     for name, log in logs.items():
+        n = log.q.shape[1]
         final = (log.meta.get("final") or {}).get(SERVO, {})
         k = np.asarray(final.get("redundant_directions", []), dtype=float)
-        count = k.reshape(log.q.shape[1], -1).shape[1] if k.size else 0
-        print(f"{name}: {count} redundant directions found, expected {log.q.shape[1] - 3}")
+        count = k.reshape(n, -1).shape[1] if k.size else 0
+        t = np.asarray(final.get("true_null_space", []), dtype=float)
+        truth = t.reshape(n, -1).shape[1] if t.size else 0
+        print(f"{name}: {count} redundant directions found, true {truth}")
     return []
