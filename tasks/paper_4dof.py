@@ -71,6 +71,8 @@ PARAMETERS: dict[str, Any] = {
     "fault_joint": Param("", "", "a joint that fails (empty: none)", choices=("", *JOINTS)),
     "fault_at": Param(25.0, "s", "when the joint fails", low=0.0),
     "fault_mode": Param("lock", "", "lock: braked, free: unpowered", choices=("lock", "free")),
+    "repair_at": Param(0.0, "s", "when the failed joint works again (0: never)", low=0.0),
+    "guard": Param(True, "", "find stuck joints from the encoders and hold them (JointGuard)"),
 }  # fmt: skip
 
 SERVO = "servo"
@@ -82,8 +84,9 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
     from sparedof.estimation import JacobianEstimator
     from sparedof.features import paper_rig
     from sparedof.resolve import Stack
-    from sparedof.sim import FeatureSensor, JointFault, Simulation, TaskTruth
+    from sparedof.sim import FeatureSensor, Simulation, TaskTruth
     from sparedof.tasks import AdaptiveVisualServo, AlternatingDither, JointLimits, Posture
+    from sparedof.tasks.joint_guard import JointGuard
 
     rig = paper_rig()
     robot = rig.robot
@@ -117,7 +120,12 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         params["dt"],
     )
     limits = [JointLimits(robot)] if params["limits"] else []
-    stack = Stack([servo, posture], limits=limits, solver=params["solver"])
+    guard = (
+        [JointGuard(robot, params["probe"] or 0.05, estimators=[estimator])]
+        if params["guard"]
+        else []
+    )
+    stack = Stack([*guard, servo, posture], limits=limits, solver=params["solver"])
     path = np.array([rig.path(t) for t in np.linspace(0.0, rig.path.period, 121)])
     name = "case2" if detect else "case1"
     sim = Simulation(
@@ -125,11 +133,7 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         stack,
         dt=params["dt"],
         q0=rig.q0,
-        events=(
-            [JointFault(params["fault_at"], params["fault_joint"], params["fault_mode"])]
-            if params["fault_joint"]
-            else []
-        ),
+        events=_faults(params),
         truth=[TaskTruth(SERVO, rig.features, rig.target)],
         meta={"name": name, "path": path, "case": 2 if detect else 1},
     )
@@ -147,6 +151,19 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         after_s=1.0,
         label=name,
     )
+
+
+def _faults(params: dict[str, Any]) -> list[Any]:
+    """The JointFault (and JointRepair) events the parameters ask for."""
+    from sparedof.sim import JointFault, JointRepair
+
+    joint = params["fault_joint"]
+    if not joint:
+        return []
+    events: list[Any] = [JointFault(params["fault_at"], joint, params["fault_mode"])]
+    if params["repair_at"] > params["fault_at"]:
+        events.append(JointRepair(params["repair_at"], joint))
+    return events
 
 
 def build(params: dict[str, Any]) -> Scenario:

@@ -106,5 +106,12 @@ def test_a_joint_fault_from_the_command_line_parameters() -> None:
     assert np.all(log.q[k:, 1] == log.q[k, 1])  # braked from the fault on
     assert not np.all(log.q[:k, 1] == log.q[0, 1])  # it moved before
     assert log.meta["events"] == [
-        {"type": "JointFault", "t": 1.0, "joint": "joint2", "mode": "lock", "velocity": 0.0}
+        {
+            "type": "JointFault",
+            "t": 1.0,
+            "joint": "joint2",
+            "mode": "lock",
+            "velocity": 0.0,
+            "friction": 50.0,
+        }
     ]

@@ -221,7 +221,7 @@ def test_truth_is_recorded_only_when_given(rig) -> None:
     # without truth: the controller's own view only (its detected directions), no world
     bare = _servo_sim(rig, [])
     assert "points_world" not in bare.tasks["servo"] and "cameras" not in bare.meta
-    assert set(bare.meta["final"]["servo"]) == {"redundant_directions"}
+    assert set(bare.meta["final"]["servo"]) == {"redundant_directions", "feasible", "feasibility"}
     np.testing.assert_array_equal(bare.q, log.q)  # truth changes nothing in the run
 
 
@@ -262,5 +262,5 @@ def test_schedule_sorts_checks_and_hands_out_due_events(arm4dof: Robot) -> None:
     assert tasks[0].active
     assert pop_due(queue, 1.0) == [JointFault(0.5, "joint2")] and queue == []
     assert len(schedule.pending()) == 2  # every run gets the whole schedule again
-    with pytest.raises(errors.ConfigurationError, match="TaskSwitch or a JointFault"):
+    with pytest.raises(errors.ConfigurationError, match="TaskSwitch, a JointFault"):
         Schedule([("posture", 0.1)], tasks, arm4dof.joint_index)  # type: ignore[list-item]

@@ -119,7 +119,26 @@ def _task_summary(log: Log, name: str, after_s: float) -> dict[str, Any]:
                 if count and truth is not None
                 else (90.0 if count and truth_raw is not None else None)  # truth is {0}
             ),
+            "feasible": (final or {}).get("feasible"),
+            "feasibility": (final or {}).get("feasibility"),
+            "true_feasible": (final or {}).get("true_feasible"),
         }
+    if "stuck" in data and len(log):
+        out["held_joints"] = _held_intervals(log, np.asarray(data["stuck"], dtype=float))
+    return out
+
+
+def _held_intervals(log: Log, stuck: np.ndarray) -> list[dict[str, Any]]:
+    """``[{"joint", "from_s", "to_s"}]``: when a JointGuard held each joint (to_s None:
+    to the end of the run), from its per-step ``stuck`` mask (K, n)."""
+    stuck = stuck.reshape(len(log), -1) > 0.5
+    out: list[dict[str, Any]] = []
+    for j in range(stuck.shape[1]):
+        edges = np.diff(np.concatenate([[0], stuck[:, j].astype(int), [0]]))
+        starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        for a, b in zip(starts, ends, strict=True):
+            to_s = float(log.t[b]) if b < len(log) else None
+            out.append({"joint": log.joint_names[j], "from_s": float(log.t[a]), "to_s": to_s})
     return out
 
 

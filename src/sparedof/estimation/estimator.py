@@ -186,6 +186,7 @@ class JacobianEstimator:
         self._N_source: np.ndarray | None = None
         self._projector: np.ndarray | None = None  # I − N Nᵀ while latched
         self._events: list[DetectionEvent] = []
+        self._paused = False  # detection paused while a joint is held (pause_detection)
         self._count = 0
         self._J_read: np.ndarray | None = None  # J as read (truncated), None: stale
         self._sv_read: np.ndarray | None = None  # its singular values, None: stale
@@ -316,7 +317,7 @@ class JacobianEstimator:
         det = self._detector
         if det is not None and self._excitation is not None:
             self._excitation.add(h, 1.0 / math.sqrt(hh))
-            if self._observe_always or not self._count % det.refresh:
+            if (self._observe_always or not self._count % det.refresh) and not self._paused:
                 self._check(det)
         return True
 
@@ -378,6 +379,23 @@ class JacobianEstimator:
             self._events.append(event)
         self._set_N(self._detector.directions)
 
+    def pause_detection(self, paused: bool) -> None:
+        """Pause (True) or resume (False) the detector; Ĵ goes on learning.
+
+        While a joint is held (``sparedof.tasks.JointGuard``) the motion lacks its
+        direction and the detector would judge a changed arm on a column it can no
+        longer learn: the latched directions N stay as they were (the stack keeps
+        of them only what lies in the joints left), and :attr:`J` is the untruncated
+        estimate, since a direction near N may now be needed by the task and is
+        learnt from the motion only there (docs/notes/joint-faults.md)."""
+        self._paused = bool(paused)
+        self._J_read = self._sv_read = None
+
+    @property
+    def detection_paused(self) -> bool:
+        """True while :meth:`pause_detection` holds the detector."""
+        return self._paused
+
     def copy(self) -> JacobianEstimator:
         """An independent deep copy (state, detector and history)."""
         return copy.deepcopy(self)
@@ -386,11 +404,12 @@ class JacobianEstimator:
     @property
     def J(self) -> np.ndarray:
         """(m, n) current estimate, read-only, task units per rad; truncated to the
-        latched rank: Ĵ (I − N Nᵀ). A new array after each change (an earlier read
-        stays as it was)."""
+        latched rank: Ĵ (I − N Nᵀ) (not while detection is paused). A new array after
+        each change (an earlier read stays as it was)."""
         c = self._J_read
         if c is None:
-            c = self._J.copy() if self._projector is None else self._J.dot(self._projector)
+            proj = self._projector
+            c = self._J.copy() if proj is None or self._paused else self._J.dot(proj)
             c = self._J_read = readonly(c)
         return c
 

@@ -284,6 +284,9 @@ class Stack:
         if self._avoid is not None:
             at = len(self.levels) if avoidance_level is None else avoidance_level
             self._pinv_levels.insert(at, self._avoid)
+        # tasks that read the stack's command (a JointGuard), and levels that may be idle
+        self._command_readers = [t for t in self.tasks if callable(getattr(t, "commanded", None))]
+        self._may_idle = {id(lv) for lv in self.levels if all(hasattr(t, "idle") for t in lv.tasks)}
         self.report: list[LevelReport] = []
         self.saturation = 1.0
         self._vmax: list[float] | None = None
@@ -359,6 +362,8 @@ class Stack:
                 f"non-finite joint velocity {v.tolist()}: tasks {bad} gave a non-finite "
                 "error or Jacobian"
             )
+        for reader in self._command_readers:
+            reader.commanded(v)  # type: ignore[attr-defined]
         return v
 
     def _level_step(
@@ -422,6 +427,11 @@ class Stack:
             r_free = n if Z is None else Z.shape[1]
             if r_free == 0:  # no room left: the level's report, inline (no call)
                 report.append(LevelReport(level.name, 0, _NO_SV, E, v, False, "none"))
+                continue
+            if id(level) in self._may_idle and all(t.idle for t in level.tasks):  # type: ignore[attr-defined]
+                # a guard holding no joint: it constrains nothing, Z stays as it is
+                F = np.eye(n) if Z is None else Z
+                report.append(LevelReport(level.name, 0, _NO_SV, F, v, False, "none"))
                 continue
             if level is self._avoid and not self._avoidance_active(q):
                 # every joint in its safe zone: the task is empty and leaves Z as it is

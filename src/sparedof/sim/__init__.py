@@ -13,7 +13,7 @@ it is re-exported here for older scenario files.
 
 from __future__ import annotations
 
-from sparedof.sim.events import FAULT_MODES, Event, FaultMode, JointFault, TaskSwitch
+from sparedof.sim.events import FAULT_MODES, Event, FaultMode, JointFault, JointRepair, TaskSwitch
 from sparedof.sim.plant import Plant
 from sparedof.sim.progress import Progress
 from sparedof.sim.sensors import FeatureSensor
@@ -29,6 +29,7 @@ __all__ = [
     "FaultMode",
     "FeatureSensor",
     "JointFault",
+    "JointRepair",
     "NotVisiblePolicy",
     "Plant",
     "Progress",

@@ -11,7 +11,15 @@ from sparedof.errors import ConfigurationError, NameNotFound
 from sparedof.tasks.base import Task
 from sparedof.tasks.switchable import Switchable
 
-__all__ = ["FAULT_MODES", "Event", "FaultMode", "JointFault", "Schedule", "TaskSwitch"]
+__all__ = [
+    "FAULT_MODES",
+    "Event",
+    "FaultMode",
+    "JointFault",
+    "JointRepair",
+    "Schedule",
+    "TaskSwitch",
+]
 
 FaultMode = Literal["lock", "free"]
 FAULT_MODES: tuple[FaultMode, ...] = ("lock", "free")
@@ -43,19 +51,36 @@ class JointFault:
         t: time of the fault, s.
         joint: joint name or index into q.
         mode: ``"lock"``, the joint is braked and stays where it is; ``"free"``, the
-            actuator is unpowered and the joint moves at ``velocity`` (rad/s | m/s)
-            whatever it is commanded (0: it rests, as an unloaded passive joint would;
-            non-zero: a back-driven or runaway joint).
-        velocity: the free joint's velocity, rad/s | m/s (``"free"`` only).
+            actuator is unpowered: with ``velocity`` 0 the joint moves under the
+            arm's dynamics (gravity, the healthy joints' motion) against a viscous
+            ``friction`` (``sim.unpowered``, a robot with a Pinocchio model; a robot
+            without one: it rests); a non-zero ``velocity`` forces a runaway joint
+            to it instead, rad/s | m/s.
+        velocity: the free joint's forced velocity, rad/s | m/s (``"free"`` only).
+        friction: the unpowered joint's viscous friction, N·m·s/rad (``"free"`` only).
     """
 
     t: float
     joint: str | int
     mode: FaultMode = "lock"
     velocity: float = 0.0
+    friction: float = 50.0
 
 
-Event = TaskSwitch | JointFault
+@dataclass(frozen=True)
+class JointRepair:
+    """The end of a joint's fault at time ``t``: from then on it follows its command again.
+
+    Attributes:
+        t: time of the repair, s.
+        joint: joint name or index into q.
+    """
+
+    t: float
+    joint: str | int
+
+
+Event = TaskSwitch | JointFault | JointRepair
 
 
 def describe(event: Event) -> dict[str, Any]:
@@ -67,7 +92,7 @@ class Schedule:
     """The events of a run, checked and sorted by time, handed out as they fall due.
 
     Args:
-        events: the :class:`TaskSwitch` and :class:`JointFault` events.
+        events: the :class:`TaskSwitch`, :class:`JointFault` and :class:`JointRepair` events.
         tasks: the stack's tasks (a switch must name a :class:`Switchable` one).
         joint_index: joint name or index -> index into q; raises ``JointNotFound``.
 
@@ -90,8 +115,10 @@ class Schedule:
         self.events: list[Event] = sorted((self._check(ev) for ev in events), key=lambda e: e.t)
 
     def _check(self, ev: Event) -> Event:
-        if not (isinstance(ev, (TaskSwitch, JointFault))):
-            raise ConfigurationError(f"unknown event {ev!r}; expected a TaskSwitch or a JointFault")
+        if not (isinstance(ev, (TaskSwitch, JointFault, JointRepair))):
+            raise ConfigurationError(
+                f"unknown event {ev!r}; expected a TaskSwitch, a JointFault or a JointRepair"
+            )
         if not (isinstance(ev.t, (int, float)) and math.isfinite(ev.t) and ev.t >= 0):
             raise ConfigurationError(f"event time must be a finite t >= 0 s, got {ev.t!r}")
         if isinstance(ev, JointFault):
@@ -99,6 +126,13 @@ class Schedule:
                 raise ConfigurationError(
                     f"joint fault mode {ev.mode!r} unknown; valid modes: {list(FAULT_MODES)}"
                 )
+            if not (isinstance(ev.friction, (int, float)) and 0.0 <= ev.friction < math.inf):
+                raise ConfigurationError(
+                    "joint fault friction must be a finite value >= 0 N·m·s/rad, "
+                    f"got {ev.friction!r}"
+                )
+            self._joint_index(ev.joint)
+        elif isinstance(ev, JointRepair):
             self._joint_index(ev.joint)
         elif ev.task not in self._names:
             raise NameNotFound(ev.task, self._names, context="the stack's tasks")

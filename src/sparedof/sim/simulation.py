@@ -38,10 +38,16 @@ from sparedof.errors import (
     check_finite,
 )
 from sparedof.log import Detection, Log, LogRecorder
-from sparedof.sim.events import Event, JointFault, Schedule, describe, pop_due
+from sparedof.sim.events import Event, JointFault, JointRepair, Schedule, describe, pop_due
 from sparedof.sim.plant import Plant
 from sparedof.sim.progress import Progress
-from sparedof.sim.truth import TaskTruth, cameras_of, check_truth, final_subspaces
+from sparedof.sim.truth import (
+    TaskTruth,
+    cameras_of,
+    check_truth,
+    final_subspaces,
+    spared_by_levels,
+)
 from sparedof.tasks.base import State, Task
 
 if TYPE_CHECKING:
@@ -188,7 +194,7 @@ class Simulation:
         bar = Progress(steps, label=str(meta.get("name", "sim")), enabled=progress)
         self.live = live = self._live_view() if self.viz else None
         live_every = max(1, round(1.0 / (30.0 * dt)))
-        plant = Plant(self.q0, np.asarray(getattr(self.robot, "v_max", np.full(self.n, np.inf))))
+        plant = self._plant()
         queue = self._schedule.pending()
         seen = {t.name: len(t.detections) for t in tasks}
         wall0 = time.perf_counter()
@@ -215,15 +221,32 @@ class Simulation:
                     time.sleep(ahead)
             bar.update(k + 1)
         bar.close()
-        return self._finish(rec, tasks, wall0, stopped)
+        return self._finish(rec, tasks, wall0, stopped, plant.faulty)
 
     # ------------------------------------------------------------------ one step
     def _apply(self, due: list[Event], plant: Plant) -> None:
         for ev in due:
             if isinstance(ev, JointFault):
-                plant.fault(self._joint_index(ev.joint), 0.0 if ev.mode == "lock" else ev.velocity)
+                j = self._joint_index(ev.joint)
+                if ev.mode == "free" and ev.velocity == 0.0 and plant.can_unpower:
+                    plant.unpower(j, ev.friction)
+                else:
+                    plant.fault(j, 0.0 if ev.mode == "lock" else ev.velocity)
+            elif isinstance(ev, JointRepair):
+                plant.repair(self._joint_index(ev.joint))
             else:
                 self._schedule.switch(ev)
+
+    def _plant(self) -> Plant:
+        """The plant, with the dynamics of unpowered joints when a fault may need them."""
+        v_max = np.asarray(getattr(self.robot, "v_max", np.full(self.n, np.inf)))
+        dynamics = None
+        free = any(isinstance(e, JointFault) and e.mode == "free" for e in self.events)
+        if free and hasattr(self.robot, "model"):
+            from sparedof.sim.unpowered import UnpoweredDynamics
+
+            dynamics = UnpoweredDynamics(self.robot)
+        return Plant(self.q0, v_max, dynamics)
 
     def _command(self, state: State) -> np.ndarray:
         cmd = np.asarray(self.stack.solve(state, self.dt), dtype=float)
@@ -242,14 +265,21 @@ class Simulation:
         return out
 
     def _finish(
-        self, rec: LogRecorder, tasks: list[Task], wall0: float, stopped: str | None
+        self,
+        rec: LogRecorder,
+        tasks: list[Task],
+        wall0: float,
+        stopped: str | None,
+        faulty: np.ndarray,
     ) -> Log:
         log = rec.finish()
         log.meta["wall_time_s"] = time.perf_counter() - wall0
         log.meta["steps"] = rec.steps  # control steps (the log keeps 1 in log_every)
         if len(log):
             last = State(float(log.t[-1]), log.q[-1])
-            log.meta["final"] = final_subspaces(tasks, self.truth, last)
+            log.meta["final"] = final_subspaces(
+                tasks, self.truth, last, spared=spared_by_levels(self.stack), moving=~faulty
+            )
         if stopped is not None:
             log.meta["stopped"] = stopped
         return log

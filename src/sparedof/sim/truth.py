@@ -16,13 +16,15 @@ from typing import Any, Protocol
 import numpy as np
 
 from sparedof.errors import ConfigurationError, NameNotFound
-from sparedof.subspace import null_space
+from sparedof.subspace import null_space, rank
 from sparedof.tasks.base import State, Task
 
-__all__ = ["TRUE_NULL_RTOL", "TaskTruth", "TrueFeatures", "TrueTarget"]
+__all__ = ["FEASIBLE_RATIO", "TRUE_NULL_RTOL", "TaskTruth", "TrueFeatures", "TrueTarget"]
 
 #: a singular value of the true Jacobian below this fraction of the largest counts as zero
 TRUE_NULL_RTOL = 1e-6
+#: a task is feasible while its level keeps σ_r above this fraction of the task's own
+FEASIBLE_RATIO = 0.1
 
 
 class TrueFeatures(Protocol):
@@ -107,23 +109,96 @@ def cameras_of(truth: Iterable[TaskTruth]) -> list[Any]:
     return out
 
 
+def spared_by_levels(controller: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """``{task name: (free space after its level (n, r), the level's singular values)}``
+    from the controller's last solve (a Stack's ``levels`` and ``report``); {} for
+    another controller. Only single-task levels are listed."""
+    levels = getattr(controller, "levels", None) or []
+    reports = {rep.name: rep for rep in getattr(controller, "report", None) or []}
+    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for level in levels:
+        rep = reports.get(level.name)
+        if rep is not None and len(level.tasks) == 1:
+            sv = np.asarray(rep.singular_values, float)
+            out[level.tasks[0].name] = (np.asarray(rep.free_space, float), sv)
+    return out
+
+
 def final_subspaces(
-    tasks: Sequence[Task], truth: dict[str, TaskTruth], state: State
+    tasks: Sequence[Task],
+    truth: dict[str, TaskTruth],
+    state: State,
+    spared: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
+    moving: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """Per task that reports a null space: the detected one and, if known, the true one.
 
-    ``{name: {"redundant_directions": (n, k) list, "true_null_space": (n, t) list}}``
-    (JSON lists; ``true_null_space`` only with a TaskTruth that has features).
+    ``{name: {"redundant_directions": (n, k) list, "true_null_space": (n, t) list,
+    "feasible": bool, "true_feasible": bool}}`` (JSON lists).
+
+    - ``redundant_directions``: what the task spares to the levels below, as the
+      stack applied it (``spared``: its null space within the room left by the levels
+      above, e.g. without a held joint); the task's own null space otherwise.
+    - ``feasibility`` (with ``spared``): σ_r of the task's level over σ_r of the
+      task's own Jacobian (r: the directions it needs, n minus its own null space,
+      at most its rank), in [0, 1]; ``feasible``: it is at least
+      FEASIBLE_RATIO (False: the joints left cannot meet the task, e.g. a held joint
+      that the task needs).
+    - ``true_null_space`` (with a TaskTruth that has features): null(J_true(q))
+      restricted to the ``moving`` joints (those that move as commanded: (n,) bool,
+      None for all), zero on the others; ``true_feasible``: J_true restricted to them
+      keeps the rank of J_true.
     """
     out: dict[str, Any] = {}
     for task in tasks:
         detected = task.null_space(state)
         if detected is None:
             continue
-        entry: dict[str, Any] = {"redundant_directions": np.asarray(detected, float).tolist()}
+        entry: dict[str, Any] = {}
+        if spared is not None and task.name in spared:
+            level_sv = spared[task.name][1]
+            J_task = np.asarray(task.jacobian(state), float)
+            entry.update(_feasibility(J_task, J_task.shape[1] - np.shape(detected)[1], level_sv))
+        if spared is not None and task.name in spared:
+            detected = spared[task.name][0]
+        entry["redundant_directions"] = np.asarray(detected, float).tolist()
         features = truth[task.name].features if task.name in truth else None
         if features is not None:
-            J = features.jacobian(state.q)
-            entry["true_null_space"] = null_space(J, rtol=TRUE_NULL_RTOL).tolist()
+            J = np.asarray(features.jacobian(state.q), float)
+            entry.update(_true_subspace(J, moving))
         out[task.name] = entry
     return out
+
+
+def _feasibility(J: np.ndarray, needs: int, level_sv: np.ndarray) -> dict[str, Any]:
+    """``feasibility`` and ``feasible`` of a task of Jacobian J that needs ``needs``
+    directions (n minus its own null space) and whose level, in the room the levels
+    above left, has the singular values ``level_sv``."""
+    sv = np.linalg.svd(J, compute_uv=False)
+    r = min(needs, rank(sv, TRUE_NULL_RTOL, 1e-9))
+    if r == 0:
+        return {"feasibility": 1.0, "feasible": True}
+    reached = float(level_sv[r - 1]) if level_sv.size >= r else 0.0
+    ratio = min(1.0, reached / float(sv[r - 1]))
+    return {"feasibility": ratio, "feasible": bool(ratio >= FEASIBLE_RATIO)}
+
+
+def _true_subspace(J: np.ndarray, moving: np.ndarray | None) -> dict[str, Any]:
+    """``true_null_space`` of J restricted to the moving joints, and ``true_feasible``."""
+    n = J.shape[1]
+    if moving is None or bool(np.all(moving)):
+        return {
+            "true_null_space": null_space(J, rtol=TRUE_NULL_RTOL).tolist(),
+            "true_feasible": True,
+        }
+    cols = np.flatnonzero(moving)
+    N = np.zeros((n, 0))
+    if cols.size:
+        inner = null_space(J[:, cols], rtol=TRUE_NULL_RTOL)
+        N = np.zeros((n, inner.shape[1]))
+        N[cols] = inner
+    full = rank(np.linalg.svd(J, compute_uv=False), TRUE_NULL_RTOL, 0.0)
+    left = (
+        rank(np.linalg.svd(J[:, cols], compute_uv=False), TRUE_NULL_RTOL, 0.0) if cols.size else 0
+    )
+    return {"true_null_space": N.tolist(), "true_feasible": bool(left >= full)}
