@@ -33,7 +33,7 @@ def test_run_writes_json_with_the_per_task_fields(
         assert key in s
     for key in ("count", "first_detection_s", "null_angle_deg", "detection_times_s"):
         assert key in s["redundancy"]
-    assert set(s["tasks"]) == {"servo", "posture"}
+    assert set(s["tasks"]) == {"joint_guard", "servo", "posture"}
     assert "rms_error" in s["tasks"]["posture"]
 
 

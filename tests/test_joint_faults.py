@@ -88,7 +88,7 @@ def _paper(joint: str, mode: str = "lock", **extra: object) -> dict:
 
     def rms(a: float, b: float) -> float:
         m = (log.t >= a) & (log.t < b)
-        return float(np.sqrt(np.mean(e[m] ** 2)))
+        return float(np.sqrt(np.mean(e[m] ** 2))) if m.any() else float("nan")
 
     from sparedof.report import summarize_run
 

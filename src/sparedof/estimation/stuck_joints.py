@@ -88,7 +88,11 @@ class StuckJointDetector:
         self.min_step = float(positive("min_step", min_step))
         self._c2 = np.zeros((self.window, self.n))  # ring buffers of c² and (m − c)²
         self._r2 = np.zeros((self.window, self.n))
+        self._C = np.zeros(self.n)  # their sums over the window
+        self._R = np.zeros(self.n)
+        self._judge_c = self.window * self.min_step**2  # least C judged, rad²
         self._fill = np.zeros(self.n, dtype=int)  # steps in each joint's window
+        self._filling = True
         self._stuck = np.zeros(self.n, dtype=bool)
         self._row = 0
         self.steps = 0
@@ -111,14 +115,22 @@ class StuckJointDetector:
         c = as_vector("commanded", commanded, self.n)
         m = as_vector("measured", measured, self.n)
         row = self._row
-        self._c2[row] = c * c
-        self._r2[row] = (m - c) ** 2
+        c2 = c * c
+        r2 = m - c
+        r2 *= r2
+        # running sums over the window: add this step, drop the one it replaces
+        C, R = self._C, self._R
+        C += c2 - self._c2[row]
+        R += r2 - self._r2[row]
+        self._c2[row] = c2
+        self._r2[row] = r2
         self._row = (row + 1) % self.window
         self.steps += 1
-        np.minimum(self._fill + 1, self.window, out=self._fill)
-        C = self._c2.sum(axis=0)
-        R = self._r2.sum(axis=0)
-        judged = (self._fill == self.window) & (self.window * self.min_step**2 <= C)
+        fill = self._fill
+        if self._filling:
+            np.minimum(fill + 1, self.window, out=fill)
+            self._filling = bool((fill < self.window).any())
+        judged = (fill == self.window) & (self._judge_c <= C)
         found = judged & ~self._stuck & (self.stuck_ratio * C < R)
         freed = judged & self._stuck & (self.release_ratio * C > R)
         out = [JointEvent(self.steps, int(j), "stuck") for j in np.flatnonzero(found)]
@@ -128,7 +140,10 @@ class StuckJointDetector:
             self._stuck ^= changed
             # judge the new state on fresh steps only
             self._fill[changed] = 0
+            self._filling = True
             self._c2[:, changed] = 0.0
             self._r2[:, changed] = 0.0
+            self._C[changed] = 0.0
+            self._R[changed] = 0.0
             self.events.extend(out)
         return out

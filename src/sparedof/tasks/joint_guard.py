@@ -81,12 +81,14 @@ class JointGuard(Task):
         if limit is not None:
             lim = np.array(as_vector(f"{name}: v_max", limit, n, finite=False))
         self._v_max = np.where(np.isfinite(lim) & (lim > 0), lim, np.inf)
+        self._neg_v_max = -self._v_max
         self._u = np.zeros(n)  # the last command, rad/s | m/s
         self._q_prev: np.ndarray | None = None
         self._t_prev = 0.0
         self._J = readonly(np.zeros((n, n)))
         self._e = readonly(np.zeros(n))
         self._sign = 1.0
+        self._held_any = False
         self.event_times: list[float] = []
         self.estimators = list(estimators)
 
@@ -107,21 +109,25 @@ class JointGuard(Task):
     @property
     def idle(self) -> bool:
         """True when no joint is held: the level constrains nothing (the stack skips it)."""
-        return not self._J.any()
+        return not self._held_any
 
     def commanded(self, velocity: np.ndarray) -> None:
         """The stack's command of this step, (n,) rad/s | m/s (called by the stack)."""
-        np.clip(velocity, -self._v_max, self._v_max, out=self._u)
+        u = self._u
+        np.minimum(velocity, self._v_max, out=u)
+        np.maximum(u, self._neg_v_max, out=u)
 
     def observe(self, state: State) -> None:
         """Compare the motion since the last step with the command given then."""
         q = state.q
+        news: list[JointEvent] = []
         if self._q_prev is not None and state.t > self._t_prev:
             dt = state.t - self._t_prev
             news = self.detector.update(self._u * dt, q - self._q_prev)
             self.event_times.extend(float(state.t) for _ in news)
             if news:
                 held = self.detector.stuck
+                self._held_any = bool(held.any())
                 self._J = readonly(np.diag(held.astype(float)))
                 for est in self.estimators:
                     est.pause_detection(bool(held.any()))
@@ -129,8 +135,9 @@ class JointGuard(Task):
             self._q_prev = q.copy()
             self._t_prev = float(state.t)
             self._sign = -self._sign
-            self._e = readonly(np.diag(self._J) * (self._sign * self.probe))
-            self._u[:] = 0.0
+            if news or not self.idle:
+                self._e = readonly(np.diag(self._J) * (self._sign * self.probe))
+            self._u.fill(0.0)
 
     def error(self, state: State) -> np.ndarray:
         """The probe velocity on the held joints, 0 elsewhere, rad/s | m/s."""
