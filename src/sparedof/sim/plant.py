@@ -44,6 +44,11 @@ class Plant:
         return self._overridden | self._free
 
     @property
+    def any_faulty(self) -> bool:
+        """True once a joint is faulty (and not repaired)."""
+        return bool(self._overridden.any() or self._free.any())
+
+    @property
     def can_unpower(self) -> bool:
         """True when the plant has the dynamics an unpowered joint needs."""
         return self._dynamics is not None

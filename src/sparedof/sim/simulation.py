@@ -39,6 +39,7 @@ from sparedof.errors import (
 )
 from sparedof.log import Detection, Log, LogRecorder
 from sparedof.sim.events import Event, JointFault, JointRepair, Schedule, describe, pop_due
+from sparedof.sim.latch_watch import LatchWatch
 from sparedof.sim.plant import Plant
 from sparedof.sim.progress import Progress
 from sparedof.sim.truth import (
@@ -197,6 +198,7 @@ class Simulation:
         plant = self._plant()
         queue = self._schedule.pending()
         seen = {t.name: len(t.detections) for t in tasks}
+        watch = LatchWatch(tasks, self.truth)  # the truth's view while latched, reports only
         wall0 = time.perf_counter()
         stopped: str | None = None
         for k in range(steps):
@@ -212,6 +214,7 @@ class Simulation:
             metrics = self._metrics(tasks, plant.q, t) if rec.next_kept else None
             rec.record(t, plant.q, cmd, metrics)
             _record_detections(rec, tasks, seen, k, t)
+            self._watch(watch, k, State(t, plant.q), plant)
             plant.move(cmd, dt)
             if live is not None and k % live_every == 0:
                 self._show(live, plant.q, t)
@@ -221,7 +224,7 @@ class Simulation:
                     time.sleep(ahead)
             bar.update(k + 1)
         bar.close()
-        return self._finish(rec, tasks, wall0, stopped, plant.faulty)
+        return self._finish(rec, tasks, wall0, stopped, watch, plant.faulty)
 
     # ------------------------------------------------------------------ one step
     def _apply(self, due: list[Event], plant: Plant) -> None:
@@ -236,6 +239,15 @@ class Simulation:
                 plant.repair(self._joint_index(ev.joint))
             else:
                 self._schedule.switch(ev)
+
+    def _watch(self, watch: LatchWatch, k: int, state: State, plant: Plant) -> None:
+        """The truth's check of the latched directions (after a fault: on the joints
+        that move, against what the stack spares)."""
+        if not plant.any_faulty:
+            watch.observe(k, state)
+            return
+        spared = {name: room for name, (room, _) in spared_by_levels(self.stack).items()}
+        watch.observe(k, state, moving=~plant.faulty, spared=spared)
 
     def _plant(self) -> Plant:
         """The plant, with the dynamics of unpowered joints when a fault may need them."""
@@ -270,6 +282,7 @@ class Simulation:
         tasks: list[Task],
         wall0: float,
         stopped: str | None,
+        watch: LatchWatch,
         faulty: np.ndarray,
     ) -> Log:
         log = rec.finish()
@@ -280,6 +293,8 @@ class Simulation:
             log.meta["final"] = final_subspaces(
                 tasks, self.truth, last, spared=spared_by_levels(self.stack), moving=~faulty
             )
+            for name, checks in watch.results().items():
+                log.meta["final"].setdefault(name, {}).update(checks)
         if stopped is not None:
             log.meta["stopped"] = stopped
         return log

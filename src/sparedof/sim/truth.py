@@ -183,20 +183,27 @@ def _feasibility(J: np.ndarray, needs: int, level_sv: np.ndarray) -> dict[str, A
     return {"feasibility": ratio, "feasible": bool(ratio >= FEASIBLE_RATIO)}
 
 
+def true_null_space(J: np.ndarray, moving: np.ndarray | None = None) -> np.ndarray:
+    """(n, t) orthonormal basis of {v : J v = 0, v_j = 0 for the joints not moving}:
+    null(J) restricted to the ``moving`` joints ((n,) bool; None: all), zero on the
+    others."""
+    if moving is None or bool(np.all(moving)):
+        return null_space(J, rtol=TRUE_NULL_RTOL)
+    cols = np.flatnonzero(moving)
+    if not cols.size:
+        return np.zeros((J.shape[1], 0))
+    inner = null_space(J[:, cols], rtol=TRUE_NULL_RTOL)
+    N = np.zeros((J.shape[1], inner.shape[1]))
+    N[cols] = inner
+    return N
+
+
 def _true_subspace(J: np.ndarray, moving: np.ndarray | None) -> dict[str, Any]:
     """``true_null_space`` of J restricted to the moving joints, and ``true_feasible``."""
-    n = J.shape[1]
+    N = true_null_space(J, moving)
     if moving is None or bool(np.all(moving)):
-        return {
-            "true_null_space": null_space(J, rtol=TRUE_NULL_RTOL).tolist(),
-            "true_feasible": True,
-        }
+        return {"true_null_space": N.tolist(), "true_feasible": True}
     cols = np.flatnonzero(moving)
-    N = np.zeros((n, 0))
-    if cols.size:
-        inner = null_space(J[:, cols], rtol=TRUE_NULL_RTOL)
-        N = np.zeros((n, inner.shape[1]))
-        N[cols] = inner
     full = rank(np.linalg.svd(J, compute_uv=False), TRUE_NULL_RTOL, 0.0)
     left = (
         rank(np.linalg.svd(J[:, cols], compute_uv=False), TRUE_NULL_RTOL, 0.0) if cols.size else 0
