@@ -141,6 +141,18 @@ def _limit_avoidance(r: Robots) -> tuple[Task, np.ndarray]:
     return limits.avoidance, q
 
 
+def _joint_guard(r: Robots) -> tuple[Task, np.ndarray]:
+    from sparedof.tasks import JointGuard
+
+    guard = JointGuard(r.arm4dof, probe=0.05)
+    q = r.rig_q.copy()
+    for k in range(12):  # joint 2 commanded but never moving: held (its probe is e)
+        guard.observe(State(-10.0 + 0.01 * k, q))
+        guard.commanded(np.array([0.0, 0.5, 0.0, 0.0]))
+    assert guard.stuck.tolist() == [False, True, False, False]
+    return guard, q
+
+
 #: by class name (a task type that moves to another module keeps its entry)
 FACTORIES: dict[str, Case] = {
     "LinearTask": Case(_linear),
@@ -152,6 +164,7 @@ FACTORIES: dict[str, Case] = {
     "AlternatingDither": Case(_dither),
     "Switchable": Case(_switchable),
     "LimitAvoidance": Case(_limit_avoidance, readonly_owner="resolve"),
+    "JointGuard": Case(_joint_guard, kind="velocity"),
 }
 
 

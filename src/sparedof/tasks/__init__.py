@@ -20,12 +20,14 @@ _LAZY = {
     "FrameTask": "sparedof.tasks.frame",
     "Probe": "sparedof.tasks.probe",
     "AlternatingDither": "sparedof.tasks.alternating_dither",
+    "JointGuard": "sparedof.tasks.joint_guard",
 }
 
 __all__ = [
     "AdaptiveVisualServo",
     "AlternatingDither",
     "FrameTask",
+    "JointGuard",
     "JointLimits",
     "LinearTask",
     "ModelVisualServo",
