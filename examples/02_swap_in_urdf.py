@@ -2,9 +2,10 @@
 
     python examples/02_swap_in_urdf.py [URDF] [TOOL_FRAME]   # default: robots/prismatic5
 
-Cameras are placed automatically around the tool; a probe first excites every
-joint direction (a 4-row prior cannot, and unknown is not redundant); then the
-servo tracks a small circle and finds n − 3 redundant directions by itself.
+Cameras are placed automatically around the tool. The servo needs no prior: it
+first identifies its Jacobian by small exploratory motions (the target holds still
+meanwhile), then tracks a small circle and spares only the n − 3 directions its
+evidence certifies (sparedof.estimation.CertifiedEstimator, the default).
 The ready-made version is ``sparedof run tasks/urdf_swap.py --param urdf=...``.
 """
 
@@ -22,7 +23,7 @@ tool = sys.argv[2] if len(sys.argv) > 2 else "tool"
 duration = float(os.environ.get("SPAREDOF_EXAMPLE_DURATION", "10"))  # s
 
 robot = sd.Robot.from_urdf(urdf)  # revolute, prismatic, continuous; fixed joints between
-n, dt, probe_s = robot.nv, 0.02, 1.0
+n, dt, hold_s = robot.nv, 0.02, 1.5  # s: the identification phase (about 6 n + 8 steps)
 q0 = np.clip([0.0, 0.15, -0.3, 0.1, 0.6] if n == 5 else robot.q_neutral, robot.q_min, robot.q_max)
 p0 = robot.frame_position(q0, tool)
 circle = sd.Circle(p0 - (0, 0.025, 0), diameter=0.05, period=5.0, cycles=100)
@@ -30,30 +31,13 @@ ring = circle.sample(48)
 cams = sd.place_stereo(robot, tool, q0, extra_points=ring, baseline_deg=90.0).cameras
 features = sd.ImageFeatures(cams, sd.FramePoints(robot, tool))
 
-prior = np.hstack([1000 * np.eye(4), np.zeros((4, n - 4))])  # px/rad, drives 4 directions only
-est = sd.JacobianEstimator(
-    prior,
-    rho=0.8,
-    P0=1e4 * np.eye(n),
-    detector="gap",
-    gap=0.1,
-    d_max=1e7,
-    release_ratio=1.0,
-    track_gap=0.3,
-    min_steps=round(probe_s / dt) + 50,
-)
-target = sd.ImageTarget(cams, [p0], lambda t: circle(max(0.0, t - probe_s)))
-servo = sd.AdaptiveVisualServo(sd.FeatureSensor(features), target, est, gain=10.0, name="servo")
+target = sd.ImageTarget(cams, [p0], lambda t: circle(max(0.0, t - hold_s)))
+servo = sd.AdaptiveVisualServo(sd.FeatureSensor(features), target, gain=10.0, name="servo")
 posture = sd.Posture(robot, q0, gain=1.0)
-probe = sd.Probe(est, amplitude=0.3, frequency=3.0, directions="all", duration=probe_s)
-stack = sd.Stack(
-    [probe, sd.Switchable(servo, on=False), sd.Switchable(posture, on=False)],
-    limits=[sd.JointLimits(robot)],
-)
-events = [sd.TaskSwitch(probe_s, "servo"), sd.TaskSwitch(probe_s, "posture")]
-log = sd.Simulation(robot, stack, dt=dt, q0=q0, events=events).run(duration, progress=False)
+stack = sd.Stack([servo, posture], limits=[sd.JointLimits(robot)])
+log = sd.Simulation(robot, stack, dt=dt, q0=q0).run(duration, progress=False)
 
-N = est.redundant_directions
+N = servo.estimator.redundant_directions
 truth = sd.subspace.null_space(features.jacobian(log.q[-1]), rtol=1e-6)  # Pinocchio's
 angle = sd.subspace.largest_angle_deg(N, truth) if N.shape[1] == truth.shape[1] else 90.0
 print(f"{robot.name}: {n} joints {robot.joint_names}")

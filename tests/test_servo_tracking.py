@@ -103,6 +103,7 @@ def test_too_few_features_idle_and_say_so(rig) -> None:
     assert servo.idle and servo.metrics()["idle"] == 1.0
     assert not servo.error(state).any() and not servo.jacobian(state).any()
     assert np.isnan(servo.metrics()["error"]).all()
-    # it commands nothing, and spares nothing it has not found: no room below either
-    np.testing.assert_array_equal(v, np.zeros(4))
+    # it commands nothing: the only motion is the posture's own joint (what room an idle
+    # level leaves below is the resolution's rule)
+    np.testing.assert_array_equal(v[[0, 1, 3]], np.zeros(3))
     assert est.steps == 0

@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.sim.truth import TRUE_NULL_RTOL, TaskTruth
-from sparedof.subspace import largest_angle_deg, null_space
+from sparedof.sim.truth import TaskTruth, true_null_space
+from sparedof.subspace import largest_angle_deg
 from sparedof.tasks.base import State, Task
 
 __all__ = ["RIGHT_DEG", "LatchWatch"]
@@ -71,10 +71,25 @@ class LatchWatch:
             if task.name in truth and truth[task.name].features is not None
         ]
 
-    def observe(self, k: int, state: State) -> None:
-        """Check every watched task that holds directions at step k (``state``: t s, q)."""
+    def observe(
+        self,
+        k: int,
+        state: State,
+        moving: np.ndarray | None = None,
+        spared: Mapping[str, np.ndarray] | None = None,
+    ) -> None:
+        """Check every watched task that holds directions at step k (``state``: t s, q).
+
+        After a joint fault (``moving``: (n,) bool, the joints that move as commanded)
+        the truth is the null space of J restricted to them, and what is checked is
+        what the stack spares (``spared``: {task: free space after its level}) when
+        given (sparedof.sim.truth.true_null_space; docs/notes/joint-faults.md).
+        """
         for item in self._items:
             directions = item.task.null_space(state)
+            held = moving is not None and spared is not None and item.task.name in spared
+            if held and directions is not None and directions.ndim == 2 and directions.shape[1]:
+                directions = spared[item.task.name]  # type: ignore[index]
             count = (
                 int(directions.shape[1]) if directions is not None and directions.ndim == 2 else 0
             )
@@ -85,7 +100,7 @@ class LatchWatch:
                 continue
             item.last, item.last_k = directions, k
             jacobian = np.asarray(item.features.jacobian(state.q), dtype=float)
-            truth = null_space(jacobian, rtol=TRUE_NULL_RTOL)
+            truth = true_null_space(jacobian, moving)
             true_count = truth.shape[1]
             if count > true_count or true_count == 0:
                 angle = 90.0

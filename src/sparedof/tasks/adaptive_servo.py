@@ -41,6 +41,7 @@ from sparedof.estimation.robust import OutlierGate
 from sparedof.log import Detection
 from sparedof.measurement import as_measurement
 from sparedof.tasks.base import State, Task, as_vector
+from sparedof.tasks.excitation import Excitation
 
 Sensor = Callable[[State], Any]
 Target = Callable[[float], Any]
@@ -64,9 +65,20 @@ class AdaptiveVisualServo(Task):
             small singular value of a not-yet-truncated estimate from becoming a
             huge command (see ERRATA, "Damping").
         J0: (m, n) initial estimate, px/rad (when ``estimator`` is None), e.g. the
-            paper's deliberately wrong 100·[I; I].
-        rho: forgetting factor in (0, 1] (when ``estimator`` is None).
-        detector: the estimator's redundancy detector (when ``estimator`` is None).
+            paper's deliberately wrong 100·[I; I]. With neither ``estimator`` nor
+            ``J0`` (the default), the task builds a ``CertifiedEstimator`` from a
+            zero prior at its first measurement (m from the sensor, n from the
+            encoders): it identifies its Jacobian by small exploratory motions first,
+            then certifies its redundancy (docs/notes/discovery.md).
+        rho: forgetting factor in (0, 1] (when ``estimator`` is None; None: the
+            estimator's default).
+        detector: with ``J0``: the estimator's redundancy detector; ``"certified"``
+            (the default) builds a ``CertifiedEstimator``, ``"gap"``/``"pivot"``/None
+            a ``JacobianEstimator`` with that detector.
+        excite: add the estimator's designed excitation (``excitation_request``, if
+            it has one) to the task's command: extra rows along the candidate
+            directions (``sparedof.tasks.excitation``; none while idle). Default True.
+        seed: seed of the excitation's random signs.
         weight: weight inside a level.
         name: task name.
         feedforward: ``"auto"`` or True (default): ẋ_d from ``target.velocity`` when
@@ -96,8 +108,10 @@ class AdaptiveVisualServo(Task):
         gain: float = 1.0,
         damping: float = 20.0,
         J0: Any = None,
-        rho: float = 0.8,
-        detector: Any = "gap",
+        rho: float | None = None,
+        detector: Any = "certified",
+        excite: bool = True,
+        seed: int = 0,
         weight: float = 1.0,
         name: str = "servo",
         feedforward: str | bool = "auto",
@@ -108,22 +122,24 @@ class AdaptiveVisualServo(Task):
         super().__init__(name, gain, weight, damping)
         if not callable(sensor):
             raise ConfigurationError(f"{name}: sensor must be callable state -> x, got {sensor!r}")
-        if estimator is None:
-            if J0 is None:
-                raise ConfigurationError(f"{name}: give an estimator or an initial Jacobian J0")
-            from sparedof.estimation import JacobianEstimator
-
-            estimator = JacobianEstimator(np.asarray(J0, dtype=float), rho=rho, detector=detector)
-        elif J0 is not None:
+        if estimator is not None and J0 is not None:
             raise ConfigurationError(f"{name}: give an estimator or J0, not both")
+        self._rho, self._detector_spec = rho, detector
+        if estimator is None and J0 is not None:
+            estimator = _make_estimator(np.asarray(J0, dtype=float), rho, detector)
         self.estimator = estimator
-        self._takes_rows = _takes_rows(estimator)
-        m, n = np.shape(estimator.J)
-        self.m, self.n = int(m), int(n)
+        self._takes_rows = estimator is not None and _takes_rows(estimator)
+        self.m, self.n = (0, 0) if estimator is None else (int(s) for s in np.shape(estimator.J))
+        self.excite = bool(excite)
+        self._seed = int(seed)
+        self._excitation: Excitation | None = None
+        self._dt: float | None = None
         if callable(target):
             self._target: Target = target
         else:
-            x_d = as_vector(f"{name}: target", target, self.m)
+            x_d = np.asarray(target, dtype=float)
+            if estimator is not None:
+                x_d = as_vector(f"{name}: target", target, self.m)
             self._target = lambda t: x_d
         self._sensor = sensor
         # public, so the simulator finds the features and world target (playback, truth)
@@ -132,7 +148,8 @@ class AdaptiveVisualServo(Task):
         self.feedforward = _feedforward_mode(name, feedforward)
         velocity = getattr(target, "velocity", None)
         self._velocity = velocity if callable(velocity) and self.feedforward == "auto" else None
-        self._init_points(point_size, outlier_gate, min_points)
+        self._point_options = (point_size, outlier_gate, min_points)
+        self._init_points(*self._point_options)
         self.detections: list[Detection] = []
         self.step = 0
         self._q_prev: np.ndarray | None = None
@@ -143,9 +160,23 @@ class AdaptiveVisualServo(Task):
         self._x_d_prev: np.ndarray | None = None
         self._e = np.zeros(self.m)
         self._e_ctrl = self._e
-        self._n_events = len(estimator.detections)
+        self._n_events = 0 if estimator is None else len(estimator.detections)
         self.accepted = False
         self.idle = False
+
+    def _build_estimator(self, state: State, first: Any) -> None:
+        """The default estimator, sized by the first measurement (no prior: identify)."""
+        x0 = getattr(first, "x", first) if getattr(first, "valid", None) is not None else first
+        x0 = np.asarray(x0, dtype=float)
+        if x0.ndim != 1 or x0.size == 0:
+            raise ShapeError(f"{self.name}: sensor(state)", "(m,) with m >= 1", x0.shape)
+        self.m, self.n = int(x0.shape[0]), int(state.q.shape[0])
+        self.estimator = _make_estimator(np.zeros((self.m, self.n)), self._rho, self._detector_spec)
+        self._takes_rows = _takes_rows(self.estimator)
+        self._x = np.zeros(self.m)
+        self._x_d = np.zeros(self.m)
+        self._e = self._e_ctrl = np.zeros(self.m)
+        self._init_points(*self._point_options)
 
     def _init_points(
         self, point_size: int, gate: OutlierGate | bool | None, min_points: int
@@ -199,6 +230,8 @@ class AdaptiveVisualServo(Task):
         A second call at the same time stamp does not update the estimator again.
         """
         q = state.q
+        if self.estimator is None:
+            self._build_estimator(state, self._sensor(state))
         if q.shape != (self.n,):
             raise ShapeError(f"{self.name}: state.q", f"({self.n},)", q.shape)
         if self._t_obs is not None and state.t == self._t_obs:
@@ -214,7 +247,15 @@ class AdaptiveVisualServo(Task):
             self._learn(x, used, q, float(state.t))
         self._remember(x, used, q)
         self._x_d_prev, self._t_prev = self._x_d if self.step else None, self._t_obs
+        if self._t_obs is not None:
+            self._dt = float(state.t) - self._t_obs
         self._t_obs = float(state.t)
+        if self.excite and not self.idle:
+            if self._excitation is None:
+                self._excitation = Excitation(self.n, self._seed)
+            self._excitation.plan(self.estimator, self.estimator.J, self.gain, self._dt)
+        elif self._excitation is not None:  # idle: no designed motion either
+            self._excitation.plan(None, self.estimator.J, self.gain, None)
         self._x = x
         self._x_d = x_d
         self._e = readonly(x_d - x)  # NaN on the rows without a value
@@ -329,13 +370,22 @@ class AdaptiveVisualServo(Task):
         rows (plus ẋ_d / K with feed-forward), 0 on the others and when idle (measured
         at ``observe``; at another time, measured afresh, without screening)."""
         if self._t_obs is not None and state.t == self._t_obs:
+            if self._excitation is not None:
+                return self._excitation.stack(self._jacobian_used(), self._e_ctrl)[1]
             return self._e_ctrl
         x, valid, x_d = self._measure(state)
         return readonly(np.where(valid, x_d - x, 0.0))
 
     def jacobian(self, state: State) -> np.ndarray:
         """The estimate Ĵ (truncated to its latched rank after a detection), px/rad;
-        the rows of untrusted points are zero (all rows when idle)."""
+        the rows of untrusted points are zero (all rows when idle); with the designed
+        excitation, its rows below."""
+        J = self._jacobian_used()
+        if self._excitation is not None and self._t_obs is not None and state.t == self._t_obs:
+            return self._excitation.stack(J, self._e_ctrl)[0]
+        return J
+
+    def _jacobian_used(self) -> np.ndarray:
         J = np.asarray(self.estimator.J)
         if self._all_used and not self.idle:
             return J
@@ -380,6 +430,15 @@ class AdaptiveVisualServo(Task):
         if d is not None:
             out["d"] = np.array(d, dtype=float)
         return out
+
+
+def _make_estimator(J0: np.ndarray, rho: float | None, detector: Any) -> Any:
+    """The estimator the servo builds: certified detection by default."""
+    from sparedof.estimation import CertifiedEstimator, JacobianEstimator
+
+    if detector == "certified":
+        return CertifiedEstimator(J0) if rho is None else CertifiedEstimator(J0, rho=rho)
+    return JacobianEstimator(J0, rho=0.8 if rho is None else rho, detector=detector)
 
 
 def _feedforward_mode(name: str, value: str | bool) -> str:
