@@ -149,7 +149,8 @@ class AdaptiveVisualServo(Task):
         velocity = getattr(target, "velocity", None)
         self._velocity = velocity if callable(velocity) and self.feedforward == "auto" else None
         self._point_options = (point_size, outlier_gate, min_points)
-        self._init_points(*self._point_options)
+        if estimator is not None:  # else sized by the first measurement
+            self._init_points(*self._point_options)
         self.detections: list[Detection] = []
         self.step = 0
         self._q_prev: np.ndarray | None = None
