@@ -246,7 +246,7 @@ class Simulation:
         if not plant.any_faulty:
             watch.observe(k, state)
             return
-        spared = {name: room for name, (room, _) in spared_by_levels(self.stack).items()}
+        spared = {name: room for name, (room, _, _) in spared_by_levels(self.stack).items()}
         watch.observe(k, state, moving=~plant.faulty, spared=spared)
 
     def _plant(self) -> Plant:

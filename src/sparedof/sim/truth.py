@@ -109,18 +109,19 @@ def cameras_of(truth: Iterable[TaskTruth]) -> list[Any]:
     return out
 
 
-def spared_by_levels(controller: Any) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """``{task name: (free space after its level (n, r), the level's singular values)}``
-    from the controller's last solve (a Stack's ``levels`` and ``report``); {} for
-    another controller. Only single-task levels are listed."""
+def spared_by_levels(controller: Any) -> dict[str, tuple[np.ndarray, np.ndarray, float]]:
+    """``{task name: (free space after its level (n, r), the level's singular values,
+    its damping)}`` from the controller's last solve (a Stack's ``levels`` and
+    ``report``); {} for another controller. Only single-task levels are listed."""
     levels = getattr(controller, "levels", None) or []
     reports = {rep.name: rep for rep in getattr(controller, "report", None) or []}
-    out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    out: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}
     for level in levels:
         rep = reports.get(level.name)
         if rep is not None and len(level.tasks) == 1:
             sv = np.asarray(rep.singular_values, float)
-            out[level.tasks[0].name] = (np.asarray(rep.free_space, float), sv)
+            room = np.asarray(rep.free_space, float)
+            out[level.tasks[0].name] = (room, sv, float(level.damping))
     return out
 
 
@@ -128,7 +129,7 @@ def final_subspaces(
     tasks: Sequence[Task],
     truth: dict[str, TaskTruth],
     state: State,
-    spared: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
+    spared: dict[str, tuple[np.ndarray, np.ndarray, float]] | None = None,
     moving: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """Per task that reports a null space: the detected one and, if known, the true one.
@@ -156,9 +157,10 @@ def final_subspaces(
             continue
         entry: dict[str, Any] = {}
         if spared is not None and task.name in spared:
-            level_sv = spared[task.name][1]
+            _, level_sv, damping = spared[task.name]
             J_task = np.asarray(task.jacobian(state), float)
-            entry.update(_feasibility(J_task, J_task.shape[1] - np.shape(detected)[1], level_sv))
+            needs = J_task.shape[1] - np.shape(detected)[1]
+            entry.update(_feasibility(J_task, needs, level_sv, damping))
         if spared is not None and task.name in spared:
             detected = spared[task.name][0]
         entry["redundant_directions"] = np.asarray(detected, float).tolist()
@@ -170,12 +172,13 @@ def final_subspaces(
     return out
 
 
-def _feasibility(J: np.ndarray, needs: int, level_sv: np.ndarray) -> dict[str, Any]:
+def _feasibility(J: np.ndarray, needs: int, level_sv: np.ndarray, damping: float) -> dict[str, Any]:
     """``feasibility`` and ``feasible`` of a task of Jacobian J that needs ``needs``
-    directions (n minus its own null space) and whose level, in the room the levels
+    directions (n minus its own null space; only those with σ above the level's
+    ``damping``, which its damped solve uses) and whose level, in the room the levels
     above left, has the singular values ``level_sv``."""
     sv = np.linalg.svd(J, compute_uv=False)
-    r = min(needs, rank(sv, TRUE_NULL_RTOL, 1e-9))
+    r = min(needs, rank(sv, TRUE_NULL_RTOL, max(1e-9, damping)))
     if r == 0:
         return {"feasibility": 1.0, "feasible": True}
     reached = float(level_sv[r - 1]) if level_sv.size >= r else 0.0
