@@ -126,24 +126,33 @@ class StuckJointDetector:
         self._r2[row] = r2
         self._row = (row + 1) % self.window
         self.steps += 1
-        fill = self._fill
         if self._filling:
+            fill = self._fill
             np.minimum(fill + 1, self.window, out=fill)
             self._filling = bool((fill < self.window).any())
-        judged = (fill == self.window) & (self._judge_c <= C)
-        found = judged & ~self._stuck & (self.stuck_ratio * C < R)
-        freed = judged & self._stuck & (self.release_ratio * C > R)
-        out = [JointEvent(self.steps, int(j), "stuck") for j in np.flatnonzero(found)]
-        out += [JointEvent(self.steps, int(j), "moving") for j in np.flatnonzero(freed)]
-        changed = found | freed
-        if changed.any():
-            self._stuck ^= changed
-            # judge the new state on fresh steps only
-            self._fill[changed] = 0
-            self._filling = True
-            self._c2[:, changed] = 0.0
-            self._r2[:, changed] = 0.0
-            self._C[changed] = 0.0
-            self._R[changed] = 0.0
-            self.events.extend(out)
+        # the ratio each joint is judged against: stuck_ratio while healthy (found stuck
+        # above it), release_ratio while stuck (moving again below it)
+        limit = np.where(self._stuck, self.release_ratio, self.stuck_ratio)
+        changed = (limit * C < R) != self._stuck
+        changed &= self._judge_c <= C
+        if self._filling:
+            changed &= self._fill == self.window
+        if not changed.any():
+            return []
+        return self._change(changed)
+
+    def _change(self, changed: np.ndarray) -> list[JointEvent]:
+        """Flip the ``changed`` (n,) joints, start their windows afresh, record events."""
+        out = [
+            JointEvent(self.steps, int(j), "moving" if self._stuck[j] else "stuck")
+            for j in np.flatnonzero(changed)
+        ]
+        self._stuck ^= changed
+        self._fill[changed] = 0  # judge the new state on fresh steps only
+        self._filling = True
+        self._c2[:, changed] = 0.0
+        self._r2[:, changed] = 0.0
+        self._C[changed] = 0.0
+        self._R[changed] = 0.0
+        self.events.extend(out)
         return out
