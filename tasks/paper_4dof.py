@@ -130,11 +130,10 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         params["dt"],
     )
     limits = [JointLimits(robot)] if params["limits"] else []
-    guard = (
-        [JointGuard(robot, params["probe"] or 0.05, estimators=[estimator])]
-        if params["guard"]
-        else []
-    )
+    # the guard pauses the detection of an estimator that can pause it while a joint is held
+    pausable = [estimator] if hasattr(estimator, "pause_detection") else []
+    guard = [JointGuard(robot, params["probe"] or 0.05, estimators=pausable)]
+    guard = guard if params["guard"] else []
     stack = Stack([*guard, servo, posture], limits=limits, solver=params["solver"])
     path = np.array([rig.path(t) for t in np.linspace(0.0, rig.path.period, 121)])
     name = "case2" if detect else "case1"

@@ -136,3 +136,8 @@ def test_a_free_joint_sags_under_gravity_in_a_plain_simulation(arm4dof) -> None:
     assert abs(log2.q[-1, 1] - q0[1]) < abs(log.q[-1, 1] - q0[1])
     with pytest.raises(errors.ConfigurationError, match="friction"):
         Simulation(arm4dof, stack, dt=0.01, q0=q0, events=[JointFault(0.1, 1, "free", friction=-1)])
+
+
+def test_the_guard_refuses_an_estimator_it_cannot_pause() -> None:
+    with pytest.raises(errors.ConfigurationError, match="pause_detection"):
+        JointGuard(4, estimators=[object()])

@@ -50,7 +50,8 @@ class JointGuard(Task):
         events: its :class:`JointEvent` list, with :attr:`event_times` (s).
 
     Raises:
-        ConfigurationError: a bad n, probe or detector option.
+        ConfigurationError: a bad n, probe or detector option, an estimator without
+            ``pause_detection``.
         ShapeError: v_max not (n,).
     """
 
@@ -91,6 +92,12 @@ class JointGuard(Task):
         self._held_any = False
         self.event_times: list[float] = []
         self.estimators = list(estimators)
+        for est in self.estimators:
+            if not callable(getattr(est, "pause_detection", None)):
+                raise ConfigurationError(
+                    f"{name}: estimator {type(est).__name__} has no pause_detection(bool); "
+                    "give only estimators that do (a JacobianEstimator)"
+                )
 
     @property
     def size(self) -> int:
