@@ -63,6 +63,25 @@ def _swept(client: object, runs: int) -> tuple[float, float]:
     return wall, sum(float(r["wall_time_s"]) for r in result.records)
 
 
+def _load_note(load_before: float) -> str:
+    """The machine's load around the measurement, and why it matters here."""
+    try:
+        autogroup = Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip() == "1"
+    except OSError:
+        autogroup = False
+    text = (
+        f"Load average (1 min) before / after: {load_before:.1f} / {os.getloadavg()[0]:.1f} "
+        f"on {os.cpu_count()} cores."
+    )
+    if autogroup:
+        text += (
+            " Linux autogroup scheduling is on: under load, a session gets one share of the "
+            "CPU whatever its number of processes, so with other sessions busy the workers "
+            "split the share one process would have had, and the ratio cannot go much below 1."
+        )
+    return text
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=None, help="runs per sweep (default 40)")
@@ -81,6 +100,7 @@ def main(argv: list[str] | None = None) -> None:
     from sparedof.sweep.worker import run_point
 
     workers = os.cpu_count() or 1
+    load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
     with cluster_client(workers=workers, quiet=True) as client:
         assert isinstance(client, Client)
@@ -116,6 +136,7 @@ def main(argv: list[str] | None = None) -> None:
         f"{statistics.median(overhead) * 1e3:.1f} ms (the run itself: "
         f"{statistics.median(busy) / args.runs * 1e3:.1f} ms on a worker)."
     )
+    notes += " " + _load_note(load0)
     bench = Bench("sweep", "Sweeps: throughput of the Dask engine", notes)
     bench.add(
         f"{args.runs} runs, one process",
