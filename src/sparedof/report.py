@@ -124,9 +124,28 @@ def _task_summary(log: Log, name: str, after_s: float) -> dict[str, Any]:
                 if count and truth is not None
                 else (90.0 if count and truth_raw is not None else None)  # truth is {0}
             ),
+            "feasible": (final or {}).get("feasible"),
+            "feasibility": (final or {}).get("feasibility"),
+            "true_feasible": (final or {}).get("true_feasible"),
         }
         for key in _WATCHED:  # the truth's checks while latched (sparedof.sim.latch_watch)
             out["redundancy"][key] = (final or {}).get(key)
+    if "stuck" in data and len(log):
+        out["held_joints"] = _held_intervals(log, np.asarray(data["stuck"], dtype=float))
+    return out
+
+
+def _held_intervals(log: Log, stuck: np.ndarray) -> list[dict[str, Any]]:
+    """``[{"joint", "from_s", "to_s"}]``: when a JointGuard held each joint (to_s None:
+    to the end of the run), from its per-step ``stuck`` mask (K, n)."""
+    stuck = stuck.reshape(len(log), -1) > 0.5
+    out: list[dict[str, Any]] = []
+    for j in range(stuck.shape[1]):
+        edges = np.diff(np.concatenate([[0], stuck[:, j].astype(int), [0]]))
+        starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        for a, b in zip(starts, ends, strict=True):
+            to_s = float(log.t[b]) if b < len(log) else None
+            out.append({"joint": log.joint_names[j], "from_s": float(log.t[a]), "to_s": to_s})
     return out
 
 
@@ -213,7 +232,7 @@ def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
     rows: list[tuple[str, list[str]]] = []
     rows.append(("", [str(summary[r].get("label") or r) for r in runs]))
     rows.append(("redundancy found at (s)", []))
-    rows.append(("redundant directions", []))
+    rows.append(("redundant directions (true)", []))
     rows.append(("null-space angle to truth (deg)", []))
     goal_keys: list[str] = []
     for r in runs:
@@ -232,7 +251,12 @@ def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
         red = s.get("redundancy") or {}
         vals = [
             _times(red.get("detection_times_s", [])) if red else "n/a",
-            _fmt(red.get("count")) if red else "n/a",
+            (
+                _fmt(red.get("count"))
+                + ("" if red.get("true_count") is None else f" ({red['true_count']})")
+            )
+            if red
+            else "n/a",
             _fmt(red.get("null_angle_deg"), 2) if red else "n/a",
         ]
         for base in goal_keys:
