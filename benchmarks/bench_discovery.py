@@ -271,7 +271,7 @@ def main(argv: list[str] | None = None) -> None:
         + "\n"
     )
     print(text)
-    notes = (__doc__ or "").split("Each run is classified", 1)[0].split("\n\n", 1)[-1]
+    notes = "Robots:" + (__doc__ or "").split("Robots:", 1)[-1]
     bench = Bench("discovery", "Discovery: right / wrong / none on robots nobody tuned for")
     bench.notes = notes.strip() + "\n\n" + text
     if not args.tabulate:
