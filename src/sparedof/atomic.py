@@ -149,6 +149,11 @@ def _make_temp(path: Path) -> tuple[int, Path]:
             return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
         except FileExistsError:
             continue
+        except BaseException:
+            # a Ctrl-C/SIGTERM handled right after os.open returned (before the caller's
+            # try): the name is ours (pid + random token), so the file is removed here
+            _unlink(tmp)
+            raise
     raise FileExistsError(f"no free temporary name next to {path}")
 
 
