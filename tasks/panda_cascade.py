@@ -82,6 +82,7 @@ PARAMETERS: dict[str, Any] = {
     "period": Param(5.0, "s", "time per turn of the circle", low=1e-3),
     "noise_px": Param(0.0, "px", "camera noise, standard deviation", low=0.0),
     "seed": Param(0, "", "seed of the camera noise"),
+    "feedforward": Param(False, "", "feed the targets' image velocity forward (tuned without)"),
 }  # fmt: skip
 
 HAND, HAND2, POSTURE, MONITOR = "hand", "hand2", "posture", "cascade"
@@ -305,6 +306,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
                 gain=gain,
                 damping=params["damping"],
                 name=name,
+                feedforward=params["feedforward"],
             )
         )
     posture = Posture(robot, np.array(POSTURE_GOAL), gain=params["posture_gain"], name=POSTURE)

@@ -27,6 +27,13 @@ Two choices the paper leaves open, measured on this rig (see docs/summary.md):
 
     sparedof run tasks/paper_4dof.py --param case=2 --param detector=pivot --param dt=0.01
     sparedof run tasks/paper_4dof.py --param fault_joint=joint2 --param fault_at=15
+    sparedof run tasks/paper_4dof.py --param case=2 --param sensor=image --param outliers=0.05
+
+``feedforward=1`` adds the target's image velocity to the paper's eq. (3) law
+(u = Ĵ⁺ (K e + ẋ_d)): the servo no longer lags the circle. ``sensor=image`` measures
+the features through rendered frames and a blob tracker (``sparedof.imaging``);
+``outliers``, ``outlier_px``, ``missing`` and ``occlude`` inject tracker faults
+(``sparedof.faults``).
 
 A joint fault (``fault_joint``) brakes (or unpowers) that joint from ``fault_at`` on:
 the plant ignores its command, and the estimator has to notice by itself.
@@ -42,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.scenario import JointGoal, Param, Run, Scenario
+from sparedof.sensing import FAULT_PARAMETERS, SENSOR_PARAMETERS
 
 DESCRIPTION = (
     "Hosoda & Asada's 4-DoF arm tracking a circle with two cameras: case 1 without "
@@ -75,6 +83,12 @@ PARAMETERS: dict[str, Any] = {
     "fault_mode": Param("lock", "", "lock: braked, free: unpowered", choices=("lock", "free")),
     "repair_at": Param(0.0, "s", "when the failed joint works again (0: never)", low=0.0),
     "guard": Param(True, "", "find stuck joints from the encoders and hold them (JointGuard)"),
+    "feedforward": Param(False, "", "feed the target's image velocity forward (paper: no, eq. 3)"),
+    "outlier_gate": Param(True, "", "reject feature points the prediction cannot explain"),
+    "estimator_noise_px": Param(0.0, "px", "feature noise the estimator is told (0: online)",
+                                low=0.0),
+    **SENSOR_PARAMETERS,
+    **FAULT_PARAMETERS,
 }  # fmt: skip
 
 SERVO = "servo"
@@ -86,19 +100,15 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
     from sparedof.estimation import CertifiedEstimator, JacobianEstimator
     from sparedof.features import paper_rig
     from sparedof.resolve import Stack
-    from sparedof.sim import FeatureSensor, Simulation, TaskTruth
+    from sparedof.sensing import make_sensor
+    from sparedof.sim import Simulation, TaskTruth
     from sparedof.tasks import AdaptiveVisualServo, AlternatingDither, JointLimits, Posture
     from sparedof.tasks.joint_guard import JointGuard
 
     rig = paper_rig()
     robot = rig.robot
     n = robot.nv
-    sensor = FeatureSensor(
-        rig.features,
-        noise_px=params["noise_px"],
-        quantize_px=params["quantize_px"] or None,
-        seed=params["seed"],
-    )
+    sensor = make_sensor(rig.features, params, seed=params["seed"])
     prior = 100.0 * np.vstack([np.eye(n), np.eye(n)])  # the paper's Ĵ(0), P(0) = I
     estimator: Any
     if detect and params["detector"] == "certified":
@@ -113,6 +123,7 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
             P0=np.eye(n),
             covariance=params["covariance"],
             detector=params["detector"] if detect else None,
+            noise_px=params["estimator_noise_px"] or None,
             **options,
         )
     servo = AdaptiveVisualServo(
@@ -123,6 +134,8 @@ def _case(params: dict[str, Any], detect: bool) -> Run:
         damping=params["damping"],
         seed=params["seed"],
         name=SERVO,
+        feedforward=params["feedforward"],
+        outlier_gate=params["outlier_gate"],
     )
     posture = AlternatingDither(
         Posture(robot, {THETA3: params["theta3_goal"]}, gain=params["posture_gain"], name=POSTURE),

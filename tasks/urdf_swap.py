@@ -25,6 +25,11 @@ fixed joints between them, locked joints removed):
   multisine beside it (``dither``: persistent excitation of the spared directions, so
   the estimate of the null space stays fresh; 0 turns it off); joint limits.
 
+``sensor=image`` measures the tool point through rendered frames (the robot's links
+drawn as occluders) and a blob tracker; ``outliers``, ``outlier_px``, ``missing`` and
+``occlude`` inject tracker faults (``sparedof.faults``; the point is named after the
+tool frame). ``feedforward`` feeds the target's image velocity forward (default on).
+
 ``--json`` gives, under ``redundancy``: ``count`` (directions found),
 ``true_count`` (from Pinocchio: n − 3 for a spatial arm away from singularities) and
 ``null_angle_deg`` (largest principal angle to the true null space, at the end of the
@@ -40,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.scenario import Param, Run, Scenario
+from sparedof.sensing import FAULT_PARAMETERS, SENSOR_PARAMETERS
 
 DESCRIPTION = (
     "Any serial URDF: automatic stereo cameras, an adaptive servo on the tool point "
@@ -67,6 +73,10 @@ PARAMETERS: dict[str, Any] = {
     "noise_px": Param(0.0, "px", "camera noise, standard deviation", low=0.0),
     "quantize_px": Param(0.0, "px", "pixel grid of the camera (0: none)", low=0.0),
     "seed": Param(0, "", "seed of the camera noise"),
+    "feedforward": Param(True, "", "feed the target's image velocity forward"),
+    "outlier_gate": Param(True, "", "reject feature points the prediction cannot explain"),
+    **SENSOR_PARAMETERS,
+    **FAULT_PARAMETERS,
 }  # fmt: skip
 
 SERVO, POSTURE = "servo", "posture"
@@ -177,7 +187,8 @@ def build(params: dict[str, Any]) -> Scenario:
     from sparedof.features import FramePoints, ImageFeatures, ImageTarget
     from sparedof.placement import place_stereo
     from sparedof.resolve import Level, Stack
-    from sparedof.sim import FeatureSensor, Simulation, TaskTruth
+    from sparedof.sensing import make_sensor
+    from sparedof.sim import Simulation, TaskTruth
     from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture
     from sparedof.tasks.probe import Probe
     from sparedof.trajectories import Circle
@@ -220,18 +231,15 @@ def build(params: dict[str, Any]) -> Scenario:
     features = ImageFeatures(cams, FramePoints(robot, frame, [offset]))
     target = ImageTarget(cams, [p0], path)
     servo = AdaptiveVisualServo(
-        FeatureSensor(
-            features,
-            noise_px=params["noise_px"],
-            quantize_px=params["quantize_px"] or None,
-            seed=params["seed"],
-        ),
+        make_sensor(features, params, seed=params["seed"]),
         target,
         estimator,
         gain=params["gain"],
         damping=params["damping"],
         seed=params["seed"],
         name=SERVO,
+        feedforward=params["feedforward"],
+        outlier_gate=params["outlier_gate"],
     )
     posture = Posture(robot, q0, gain=params["posture_gain"], name=POSTURE)
     lowest: Any = posture

@@ -256,12 +256,17 @@ class JacobianEstimator:
         self._link()
 
     # ---------------------------------------------------------------- update
-    def update(self, dtheta: Any, dx: Any) -> bool:
+    def update(self, dtheta: Any, dx: Any, rows: Any = None) -> bool:
         """One step of eq. (4) and of the covariance update (and the detector).
 
         Args:
             dtheta: (n,) joint displacement over the step, rad | m.
             dx: (m,) sensor change over the step, task units (e.g. px).
+            rows: None (every row has data), or (m,) bool: the rows of Δx with data
+                at both ends (missing features, rejected outliers). The others may be
+                NaN: their innovation is taken as 0, so their rows of Ĵ stay as they
+                are and they give the noise estimate no sample (docs/notes/trackers.md).
+                P is shared by the rows and takes the step (it depends on Δθ only).
 
         Returns:
             True if the update was applied, False if skipped by the dead zone or
@@ -271,6 +276,11 @@ class JacobianEstimator:
             ShapeError: wrong shape. NonFiniteError: NaN/inf, or values whose
             squares overflow. The state is unchanged in every case.
         """
+        mask = None
+        if rows is not None:
+            mask, dx = self._masked(rows, dx)
+            if mask is not None and not mask.any():
+                return False
         # float vectors of the right shape pass as they are; anything else is converted
         # and checked by as_vector (finiteness through the squares below)
         h, y = dtheta, dx
@@ -284,10 +294,11 @@ class JacobianEstimator:
             self._refuse(h, y, hh, yy)
         steps_in = self._steps_in
         if hh <= steps_in.dead_zone2 or steps_in.sums:  # else the step is the update
-            step = steps_in.accept(h, y, hh)
+            step = steps_in.accept(h, y, hh, mask)
             if step is None:
                 return False
             h, y, hh = step
+            mask = steps_in.rows
 
         K = self._covariance.gain  # K_{k−1} until the covariance form rewrites it
         noise = self._noise
@@ -303,13 +314,15 @@ class JacobianEstimator:
         self._stacked.dot(h, out=self._v_rows[row])  # [Ĵ Δθ; D Δθ]
         e = self._e_rows[row]
         np.subtract(y, e, out=e)  # the innovation e = Δx − Ĵ Δθ
+        if mask is not None:
+            e[~mask] = 0.0  # no data: no evidence either way
         if self._error is not None:
             self._error.left_factor(h, K, self._g_rows[row])  # D Δθ → g: D ← D + g Kᵀ
         # eq. (4), Ĵ ← Ĵ + e Kᵀ, and D ← D + g Kᵀ, as one (m+n, 1)·(1, n) product
         self._v_columns[row].dot(self._K_row, out=self._dstacked)
         np.add(self._stacked, self._dstacked, out=self._stacked)
         if noise.online:
-            noise.record_shared(row, c)
+            noise.record_shared(row, c, mask)
             self._row = 1 - row
         self._count += 1
         self._J_read = self._sv_read = None
@@ -320,6 +333,16 @@ class JacobianEstimator:
             if (self._observe_always or not self._count % det.refresh) and not self._paused:
                 self._check(det)
         return True
+
+    def _masked(self, rows: Any, dx: Any) -> tuple[np.ndarray | None, Any]:
+        """(the row mask as (m,) bool, or None when every row is there; Δx with 0 on the
+        rows without data)."""
+        mask = np.asarray(rows, dtype=bool)
+        if mask.shape != (self._m,):
+            raise ShapeError("rows", f"({self._m},) bool", mask.shape)
+        if mask.all():
+            return None, dx
+        return mask, np.where(mask, np.asarray(dx, dtype=float), 0.0)
 
     def _refuse(self, h: np.ndarray, y: np.ndarray, hh: float, yy: float) -> None:
         """Raise the error for a step with NaN, inf or squares that overflow."""
