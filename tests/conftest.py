@@ -2,10 +2,19 @@
 
 from __future__ import annotations
 
+import signal
+
 import numpy as np
 import pytest
 
 from sparedof.robot import Robot
+
+# A shell without job control (nohup, `cmd &` in a script, some CI runners) starts
+# pytest with SIGINT ignored, and every child process would inherit that: the tests
+# that stop a child with Ctrl-C need it delivered. A handler (unlike SIG_IGN) is
+# reset to the default in a child at exec.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")
