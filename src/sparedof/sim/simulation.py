@@ -38,11 +38,17 @@ from sparedof.errors import (
     check_finite,
 )
 from sparedof.log import Detection, Log, LogRecorder
-from sparedof.sim.events import Event, JointFault, Schedule, describe, pop_due
+from sparedof.sim.events import Event, JointFault, JointRepair, Schedule, describe, pop_due
 from sparedof.sim.latch_watch import LatchWatch
 from sparedof.sim.plant import Plant
 from sparedof.sim.progress import Progress
-from sparedof.sim.truth import TaskTruth, cameras_of, check_truth, final_subspaces
+from sparedof.sim.truth import (
+    TaskTruth,
+    cameras_of,
+    check_truth,
+    final_subspaces,
+    spared_by_levels,
+)
 from sparedof.tasks.base import State, Task
 
 if TYPE_CHECKING:
@@ -189,7 +195,7 @@ class Simulation:
         bar = Progress(steps, label=str(meta.get("name", "sim")), enabled=progress)
         self.live = live = self._live_view() if self.viz else None
         live_every = max(1, round(1.0 / (30.0 * dt)))
-        plant = Plant(self.q0, np.asarray(getattr(self.robot, "v_max", np.full(self.n, np.inf))))
+        plant = self._plant()
         queue = self._schedule.pending()
         seen = {t.name: len(t.detections) for t in tasks}
         watch = LatchWatch(tasks, self.truth)  # the truth's view while latched, reports only
@@ -208,7 +214,7 @@ class Simulation:
             metrics = self._metrics(tasks, plant.q, t) if rec.next_kept else None
             rec.record(t, plant.q, cmd, metrics)
             _record_detections(rec, tasks, seen, k, t)
-            watch.observe(k, State(t, plant.q))
+            self._watch(watch, k, State(t, plant.q), plant)
             plant.move(cmd, dt)
             if live is not None and k % live_every == 0:
                 self._show(live, plant.q, t)
@@ -218,15 +224,41 @@ class Simulation:
                     time.sleep(ahead)
             bar.update(k + 1)
         bar.close()
-        return self._finish(rec, tasks, wall0, stopped, watch)
+        return self._finish(rec, tasks, wall0, stopped, watch, plant.faulty)
 
     # ------------------------------------------------------------------ one step
     def _apply(self, due: list[Event], plant: Plant) -> None:
         for ev in due:
             if isinstance(ev, JointFault):
-                plant.fault(self._joint_index(ev.joint), 0.0 if ev.mode == "lock" else ev.velocity)
+                j = self._joint_index(ev.joint)
+                if ev.mode == "free" and ev.velocity == 0.0 and plant.can_unpower:
+                    plant.unpower(j, ev.friction)
+                else:
+                    plant.fault(j, 0.0 if ev.mode == "lock" else ev.velocity)
+            elif isinstance(ev, JointRepair):
+                plant.repair(self._joint_index(ev.joint))
             else:
                 self._schedule.switch(ev)
+
+    def _watch(self, watch: LatchWatch, k: int, state: State, plant: Plant) -> None:
+        """The truth's check of the latched directions (after a fault: on the joints
+        that move, against what the stack spares)."""
+        if not plant.any_faulty:
+            watch.observe(k, state)
+            return
+        spared = {name: room for name, (room, _) in spared_by_levels(self.stack).items()}
+        watch.observe(k, state, moving=~plant.faulty, spared=spared)
+
+    def _plant(self) -> Plant:
+        """The plant, with the dynamics of unpowered joints when a fault may need them."""
+        v_max = np.asarray(getattr(self.robot, "v_max", np.full(self.n, np.inf)))
+        dynamics = None
+        free = any(isinstance(e, JointFault) and e.mode == "free" for e in self.events)
+        if free and hasattr(self.robot, "model"):
+            from sparedof.sim.unpowered import UnpoweredDynamics
+
+            dynamics = UnpoweredDynamics(self.robot)
+        return Plant(self.q0, v_max, dynamics)
 
     def _command(self, state: State) -> np.ndarray:
         cmd = np.asarray(self.stack.solve(state, self.dt), dtype=float)
@@ -251,13 +283,16 @@ class Simulation:
         wall0: float,
         stopped: str | None,
         watch: LatchWatch,
+        faulty: np.ndarray,
     ) -> Log:
         log = rec.finish()
         log.meta["wall_time_s"] = time.perf_counter() - wall0
         log.meta["steps"] = rec.steps  # control steps (the log keeps 1 in log_every)
         if len(log):
             last = State(float(log.t[-1]), log.q[-1])
-            log.meta["final"] = final_subspaces(tasks, self.truth, last)
+            log.meta["final"] = final_subspaces(
+                tasks, self.truth, last, spared=spared_by_levels(self.stack), moving=~faulty
+            )
             for name, checks in watch.results().items():
                 log.meta["final"].setdefault(name, {}).update(checks)
         if stopped is not None:
