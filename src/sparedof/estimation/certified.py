@@ -42,7 +42,13 @@ from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.estimation.covariance import CovarianceKind
 from sparedof.estimation.detectors import DetectionEvent
 from sparedof.estimation.estimator import JacobianEstimator
-from sparedof.estimation.evidence import Verdict, WindowFit, certify, fit_window
+from sparedof.estimation.evidence import (
+    KEPT_RESOLUTION,
+    Verdict,
+    WindowFit,
+    certify,
+    fit_window,
+)
 
 #: Default resolution: a direction is spared only if it is shown to move the task by
 #: less than this fraction of σ₁ (a real direction at 0.02 σ₁ or more is kept).
@@ -341,7 +347,12 @@ class CertifiedEstimator:
             self._pending = 0
         # follow the configuration: the freshest subspace two fits keep certifying (at
         # the looser keep_tilt and 1.5 times the resolution), closest to the latched one
-        keep = dict(kw, tilt=self.keep_tilt, resolution=1.5 * self.resolution)
+        keep = dict(
+            kw,
+            tilt=self.keep_tilt,
+            resolution=1.5 * self.resolution,
+            kept_resolution=1.5 * KEPT_RESOLUTION,
+        )
         T = self._certified(fits, k, keep, near=self._N)
         if T is not None:
             self._renewed()
@@ -560,6 +571,7 @@ def _verdict(
         tilt=rule["tilt"],
         confidence=rule["confidence"],
         directions=directions,
+        kept_resolution=rule.get("kept_resolution", KEPT_RESOLUTION),
     )
 
 

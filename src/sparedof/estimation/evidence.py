@@ -21,7 +21,10 @@ estimator's ρ):
   ‖Ĵ_W N‖ + c·se(N), must be below the *threshold*
   min(resolution · lb(σ₁), tilt · lb(σ_r)), lb the lower confidence bounds of the
   largest and the weakest kept singular value, to first order: σ_j − z·se(v_j)
-  (σ_j(Ĵ) − σ_j(J) ≈ u_jᵀ E v_j). The first term decides the count
+  (σ_j(Ĵ) − σ_j(J) ≈ u_jᵀ E v_j). Also below KEPT_RESOLUTION · lb(σ_r): near a
+  singular pose a weak real direction is small against σ₁ but not against the
+  weakest kept one (measured on robots/zoo/narrow7: σ = 1606, 208, 5.4 px/rad).
+  The first term decides the count
   (a real direction down to ``resolution`` of σ₁ is never spared); the second the
   direction (N within asin(tilt) of the true null space, towards the weakest kept
   direction, less towards the others).
@@ -43,6 +46,11 @@ from sparedof.errors import ConfigurationError, ShapeError
 #: Directions whose window excitation is below this fraction of the largest are
 #: treated as not excited (their estimate is set to 0 and their variance is huge).
 EXCITED_RTOL = 1e-10
+
+#: A spared direction must also move the task by less than this fraction of the
+#: weakest kept singular value: near a singular pose (σ₃ ≪ σ₁) a weak real direction
+#: is small against σ₁ but not against what is kept.
+KEPT_RESOLUTION = 0.02
 
 #: Default horizon of a statement, pairs (twice the default check interval).
 HORIZON = 10.0
@@ -228,6 +236,7 @@ def certify(
     confidence: float,
     directions: np.ndarray | None = None,
     horizon: float = HORIZON,
+    kept_resolution: float = KEPT_RESOLUTION,
 ) -> Verdict:
     """Test whether the k trailing directions of ``fit`` (or ``directions``) are redundant.
 
@@ -238,6 +247,8 @@ def certify(
         tilt: and ‖J N‖ < tilt · σ_r, σ_r the weakest kept (direction accuracy).
         confidence: z of the bound (module doc).
         directions: (n, k) orthonormal candidates instead of the trailing vectors.
+        kept_resolution: and ‖J N‖ < kept_resolution · σ_r (a weak real direction
+            near a singular pose).
         horizon: pairs ahead the statement must hold (the plant's significant change
             along the window, at its rate, for this many pairs is added).
 
@@ -262,7 +273,7 @@ def certify(
     s1 = fit.singular_values[0] - confidence * fit.standard_error(fit.V[:, :1])
     vr = R[:, n - k - 1 :]
     sr = fit.singular_values[n - k - 1] - confidence * fit.standard_error(vr)
-    threshold = max(min(resolution * s1, tilt * sr), 0.0)
+    threshold = max(min(resolution * s1, tilt * sr, kept_resolution * sr), 0.0)
     if threshold <= 0.0:
         reason = "kept directions not resolved"
     elif upper < threshold:
