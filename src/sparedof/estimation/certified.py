@@ -351,7 +351,7 @@ class CertifiedEstimator:
             kw,
             tilt=self.keep_tilt,
             resolution=1.5 * self.resolution,
-            kept_resolution=1.5 * KEPT_RESOLUTION,
+            kept_resolution=self.keep_tilt,  # the near-singular guard is the detection's
         )
         T = self._certified(fits, k, keep, near=self._N)
         if T is not None:
