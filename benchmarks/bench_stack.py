@@ -373,8 +373,8 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
         return bool(out)
 
     est.update = timed_update
-    # the servo level's SVD, timed inside the resolution (the stack module's own name)
-    import sparedof.resolve.stack as stack_mod
+    # the servo level's SVD, timed inside the resolution (the level maths' own name)
+    import sparedof.resolve.level_maths as stack_mod
 
     svd_thin = stack_mod.svd_thin
     svd_spent = [0.0]
@@ -409,7 +409,7 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
             spent[0] = svd_spent[0] = 0.0
             stack.observe(state)  # the servo reads box["x"], then updates its estimator
             t3 = time.perf_counter()
-            v = stack._solve_pinv(state)
+            v = stack.solve(state, DT)  # observed already: the resolution alone
             t4 = time.perf_counter()
             sens, targ, upd, res = t1 - t0, t2 - t1, spent[0], t4 - t3
             book = (t3 - t2) - targ - upd

@@ -19,7 +19,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "sparedof"
 FLOORS = {
     "errors": 0, "trajectories": 0, "checks": 0, "kernels": 0, "subspace": 0,
     "robot": 1, "camera": 1, "estimation": 1, "log": 1,
-    "features": 2, "viz": 2, "plots": 2, "placement": 2,
+    "features": 2, "viz": 2, "plots": 2, "placement": 2, "limits": 2,
     "tasks": 3,
     "resolve": 4,
     "sim": 5,

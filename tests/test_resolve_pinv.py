@@ -9,6 +9,7 @@ import sparedof as sd
 from sparedof.errors import ConfigurationError, ShapeError, SolverNotFound
 from sparedof.resolve import Level, Stack
 from sparedof.tasks import JointLimits, LinearTask, Posture, State
+from sparedof.tasks.joint_limits import LimitAvoidance
 from stacks import frame_task, random_stack
 
 
@@ -156,7 +157,7 @@ def test_limits_saturate_and_recover_from_outside(panda):
 def test_avoidance_activation_is_smooth():
     lim = JointLimits(q_min=[-1.0], q_max=[1.0], v_max=[1.0], safe=0.1, critical=0.5)
     qs = np.linspace(0.7, 1.2, 501)
-    a = np.array([lim.avoidance.activation(np.array([x]))[0] for x in qs])
+    a = np.array([LimitAvoidance(lim).activation(np.array([x]))[0] for x in qs])
     assert np.all(a[qs <= 0.8] == 0.0) and np.all(a[qs >= 0.9] == 1.0)
     assert np.all(np.diff(a) >= 0) and np.max(np.abs(np.diff(a))) < 0.02
 

@@ -7,6 +7,7 @@ import pytest
 
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.tasks import JointLimits, State
+from sparedof.tasks.joint_limits import LimitAvoidance
 
 
 def test_bounds_inside_the_limits():
@@ -35,12 +36,12 @@ def test_robot_limits_and_continuous_joints(panda):
     free = JointLimits(q_min=[-np.inf], q_max=[np.inf], v_max=[3.0])
     lb, ub = free.bounds(np.array([100.0]), 0.01)
     np.testing.assert_allclose([lb[0], ub[0]], [-3.0, 3.0])
-    assert free.avoidance.activation(np.array([1e6]))[0] == 0.0
+    assert LimitAvoidance(free).activation(np.array([1e6]))[0] == 0.0
 
 
 def test_avoidance_task_pulls_back_to_the_safe_zone():
     lim = JointLimits(q_min=[-1.0, -1.0], q_max=[1.0, 1.0], v_max=[1.0, 1.0])
-    task = lim.avoidance
+    task = LimitAvoidance(lim)
     state = State(0.0, np.array([0.95, 0.0]))  # joint 0 past the critical boundary
     e, J = task.error(state), task.jacobian(state)
     assert e[0] == pytest.approx(0.8 - 0.95) and e[1] == 0.0

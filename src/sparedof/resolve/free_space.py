@@ -3,6 +3,10 @@
 Every basis here is orthonormal, (n, r), and every new free space lies exactly
 inside the previous one (it is Z_{k-1} times something), so a lower level can
 never leak into a higher level's task, whatever the tolerances.
+
+The SVDs call LAPACK's gesdd through ``scipy.linalg.lapack`` (public, the same
+routine and results as ``numpy.linalg.svd`` without its ~4 µs of checks per call;
+scipy loads at the first call).
 """
 
 from __future__ import annotations
@@ -14,61 +18,44 @@ import numpy as np
 
 from sparedof.errors import NonFiniteError
 
-_svd_f: Any = None
-_svd_s: Any = None
-try:  # numpy's own SVD kernels, without the ~9 µs of checks of np.linalg.svd
-    from numpy.linalg import _umath_linalg
+_gesdd: Any = None
 
-    _svd_f, _svd_s = _umath_linalg.svd_f, _umath_linalg.svd_s
-except (ImportError, AttributeError):  # pragma: no cover - other numpy versions
-    pass
+
+def _lapack_gesdd() -> Any:
+    global _gesdd
+    if _gesdd is None:
+        from scipy.linalg.lapack import dgesdd
+
+        _gesdd = dgesdd
+    return _gesdd
+
+
+def _svd(A: np.ndarray, full: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    if A.size:
+        U, s, Vt, info = _lapack_gesdd()(A, compute_uv=1, full_matrices=int(full))
+        if info == 0:  # LAPACK's factors are Fortran-ordered: C order, as numpy's
+            return np.ascontiguousarray(U), s, np.ascontiguousarray(Vt)
+    if not math.isfinite(A.sum()):
+        raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
+    return np.linalg.svd(A, full_matrices=full)  # empty, or gesdd did not converge
 
 
 def svd_full(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Full SVD A = U diag(s) Vt (U m×m, Vt n×n), s descending.
 
-    NaN or inf in A give NaN singular values (numpy may warn), which ``rank_of``
-    turns into a NonFiniteError.
+    Raises:
+        NonFiniteError: A holds NaN or inf.
     """
-    if _svd_f is not None and A.size:
-        # no finiteness check here (it costs a reduction per level): NaN or inf in A
-        # turns s into NaN, which rank_of reports
-        U, s, Vt = _svd_f(A, signature="d->ddd")
-        return U, s, Vt
-    if not math.isfinite(A.sum()):
-        raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
-    return np.linalg.svd(A, full_matrices=True)
+    return _svd(A, True)
 
 
 def svd_thin(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Thin SVD A = U diag(s) Vt (U m×k, Vt k×n, k = min(m, n)), s descending.
 
     Cheaper than :func:`svd_full` (no m×m U); its Vt is the full n×n one when m ≥ n.
-    The same NaN handling as :func:`svd_full`.
+    Raises NonFiniteError as :func:`svd_full`.
     """
-    if _svd_s is not None and A.size:
-        U, s, Vt = _svd_s(A, signature="d->ddd")
-        return U, s, Vt
-    if not math.isfinite(A.sum()):
-        raise NonFiniteError(f"a task's Jacobian holds non-finite values: {A.tolist()}")
-    return np.linalg.svd(A, full_matrices=False)
-
-
-def rank_of(s: np.ndarray, rtol: float, atol: float) -> int:
-    """Number of singular values above max(rtol·σ_max, atol)."""
-    if s.size == 0:
-        return 0
-    values = s.tolist()  # sorted descending and short (≤ n): plain floats are fastest
-    if not values[0] < math.inf:  # NaN or inf: the level's Jacobian was not finite
-        raise NonFiniteError(f"singular values {values}: a task's Jacobian is not finite")
-    tol = max(rtol * values[0], atol)
-    r = 0
-    for x in values:
-        if x > tol:
-            r += 1
-        else:
-            break
-    return r
+    return _svd(A, False)
 
 
 _EMPTY: dict[int, np.ndarray] = {}

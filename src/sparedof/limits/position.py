@@ -1,0 +1,164 @@
+"""JointLimits: joint position and velocity limits as a box on v for the next step.
+
+    max(k_lim (q_min − q)/dt, −v_max) ≤ v ≤ min(k_lim (q_max − q)/dt, v_max)
+
+The position bounds are gain-scaled (0 < k_lim ≤ 1): one step of dt never crosses
+a limit and only goes a fraction k_lim of the way to it, so the next step stays
+feasible.
+
+**Outside the limits** the box is clipped so that lb < ub always holds: a joint
+beyond q_max gets ub = max(k_lim (q_max − q)/dt, −recovery·v_max) < 0 and
+lb = −v_max, i.e. it *must* move back, at a speed between
+min(k_lim·distance/dt, recovery·v_max) and v_max, and a joint below q_min
+symmetrically. The box never degenerates to lb = ub, and a command inside it walks
+the joint back into its limits.
+
+The pinv resolution also builds, from these limits, the soft limit-avoidance task
+``sparedof.tasks.joint_limits.LimitAvoidance`` (parameters ``safe``, ``critical``,
+``avoidance_gain``, ``avoidance_damping`` here).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sparedof.checks import positive, readonly
+from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.limits.base import BIG, Bounds, Limit, check_q
+
+
+class JointLimits(Limit):
+    """Joint position and velocity limits.
+
+    Args:
+        robot: a robot with ``q_min``, ``q_max``, ``v_max`` (or None with the arrays).
+        q_min: (n,) lower position limits, rad | m (default ``robot.q_min``).
+        q_max: (n,) upper position limits, rad | m (default ``robot.q_max``).
+        v_max: (n,) velocity limits, rad/s | m/s (default ``robot.v_max``).
+        gain: k_lim in (0, 1], the fraction of the distance to a limit one step may cover.
+        safe: ρ₀, width of the avoidance band at each end, as a fraction of the range.
+        critical: ρ₁ in (0, 1], fraction of the band after which the activation is full.
+        avoidance_gain: K of the pinv avoidance task, 1/s.
+        avoidance_damping: λ of the avoidance task, rad/rad.
+        recovery: in (0, 1); outside a limit the joint must move back at least at
+            min(k_lim·distance/dt, recovery·v_max).
+        name: name of the limit (and of its avoidance task).
+
+    Raises:
+        ConfigurationError: missing arrays, NaN, q_min ≥ q_max, v_max ≤ 0, or a
+            parameter outside its range. ShapeError: arrays of different lengths.
+    """
+
+    def __init__(
+        self,
+        robot: Any = None,
+        *,
+        q_min: Any = None,
+        q_max: Any = None,
+        v_max: Any = None,
+        gain: float = 0.5,
+        safe: float = 0.1,
+        critical: float = 0.5,
+        avoidance_gain: float = 1.0,
+        avoidance_damping: float = 0.1,
+        recovery: float = 0.5,
+        name: str = "limits",
+    ) -> None:
+        lo, hi, vm = _arrays(name, robot, q_min, q_max, v_max)
+        k = positive(f"{name}: gain", gain)
+        if k > 1.0:
+            raise ConfigurationError(f"{name}: gain k_lim must be in (0, 1], got {gain}")
+        rho0 = positive(f"{name}: safe", safe)
+        rho1 = positive(f"{name}: critical", critical)
+        if rho0 >= 0.5 or rho1 > 1.0:
+            raise ConfigurationError(
+                f"{name}: need 0 < safe < 0.5 and 0 < critical <= 1, got {safe}, {critical}"
+            )
+        self.n = lo.shape[0]
+        self.q_min, self.q_max, self.v_max = readonly(lo), readonly(hi), readonly(vm)
+        self.gain = k
+        self.safe, self.critical = rho0, rho1
+        self.avoidance_gain = _non_negative(f"{name}: avoidance_gain", avoidance_gain)
+        self.avoidance_damping = _non_negative(f"{name}: avoidance_damping", avoidance_damping)
+        self.name = name
+        self._vcap = np.minimum(vm, BIG)
+        self.recovery = positive(f"{name}: recovery", recovery)
+        if self.recovery >= 1.0:
+            raise ConfigurationError(f"{name}: recovery must be in (0, 1), got {recovery}")
+        self._vrec = self.recovery * self._vcap
+        self._lb = np.zeros(self.n)
+        self._ub = np.zeros(self.n)
+
+    def bounds(self, q: np.ndarray, dt: float, v_prev: np.ndarray | None = None) -> Bounds:
+        """(lb, ub) on v for the next step, rad/s; lb ≤ ub always (see module doc).
+
+        ``v_prev`` is not used. The arrays are reused from call to call; copy them to
+        keep them.
+        """
+        check_q(self, q)
+        c = self.gain / dt
+        vcap, lb, ub = self._vcap, self._lb, self._ub
+        with np.errstate(invalid="ignore"):  # inf − inf cannot happen: q is finite
+            np.multiply(np.subtract(self.q_min, q, out=lb), c, out=lb)
+            np.multiply(np.subtract(self.q_max, q, out=ub), c, out=ub)
+        np.maximum(lb, -vcap, out=lb)
+        np.minimum(ub, vcap, out=ub)
+        # outside a limit: the bound that forces the way back is at most recovery·v_max,
+        # so the joint keeps an interval [recovery·v_max, v_max] of return speeds
+        np.minimum(lb, self._vrec, out=lb)
+        np.maximum(ub, -self._vrec, out=ub)
+        return lb, ub
+
+    def speed_cap(self) -> np.ndarray:
+        return self.v_max
+
+    def violation(
+        self, q: np.ndarray, v: np.ndarray | None = None, dt: float | None = None
+    ) -> float:
+        """Largest violation of a position (and, with v, velocity) limit, rad | rad/s."""
+        worst = float(max(np.max(self.q_min - q), np.max(q - self.q_max), 0.0))
+        if v is not None:
+            worst = max(worst, float(np.max(np.abs(v) - self.v_max)))
+        return worst
+
+    def __repr__(self) -> str:
+        return f"JointLimits(n={self.n}, gain={self.gain})"
+
+
+def _non_negative(name: str, value: Any) -> float:
+    """``value`` as a finite float ≥ 0, else ConfigurationError."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0:
+        return 0.0
+    x: float = positive(name, value)
+    return x
+
+
+def _arrays(
+    name: str, robot: Any, q_min: Any, q_max: Any, v_max: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q_min, q_max, v_max) as checked float arrays (see JointLimits for the errors)."""
+
+    def pick(value: Any, attr: str) -> np.ndarray:
+        if value is None:
+            if robot is None:
+                raise ConfigurationError(f"{name}: give a robot or {attr}")
+            value = getattr(robot, attr)
+        return np.array(value, dtype=float)
+
+    lo, hi, vm = pick(q_min, "q_min"), pick(q_max, "q_max"), pick(v_max, "v_max")
+    if lo.ndim != 1:
+        raise ShapeError(f"{name}: q_min", "(n,)", lo.shape)
+    n = lo.shape[0]
+    for label, a in (("q_max", hi), ("v_max", vm)):
+        if a.shape != (n,):
+            raise ShapeError(f"{name}: {label}", f"({n},)", a.shape)
+    if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(np.isnan(vm)):
+        raise ConfigurationError(f"{name}: limits hold NaN")
+    if np.any(lo >= hi):
+        bad = np.flatnonzero(lo >= hi).tolist()
+        raise ConfigurationError(f"{name}: q_min must be < q_max, not at joints {bad}")
+    if np.any(vm <= 0):
+        raise ConfigurationError(f"{name}: v_max must be > 0, got {vm.tolist()}")
+    return lo, hi, vm
