@@ -129,19 +129,59 @@ def tool_frame(robot: Any, params: dict[str, Any]) -> str:
     return name
 
 
+LIMIT_MARGIN = 0.15  # an automatic start keeps this fraction of each joint's range to its limits
+
+
+def check_tool_moves(robot: Any, frame: str, offset: np.ndarray, seed: int = 0) -> None:
+    """ConfigurationError unless some joint moves the tool point (at neutral or at any of
+    20 random configurations): a tool frame on the base gives nothing to servo."""
+    from sparedof.errors import ConfigurationError
+
+    lo, hi = np.asarray(robot.q_min, float), np.asarray(robot.q_max, float)
+    lo, hi = np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi)
+    rng = np.random.default_rng(seed)
+    for q in [np.asarray(robot.q_neutral, float)] + [rng.uniform(lo, hi) for _ in range(20)]:
+        if np.max(np.abs(robot.point_jacobian(q, frame, offset))) > 1e-9:
+            return
+    raise ConfigurationError(
+        f"tool_frame {frame!r} does not move with any joint of {robot.name!r} (its point "
+        f"Jacobian is zero: a frame on the base?); pick a frame after the joints, e.g. "
+        f"{robot.frame_names[-1]!r}"
+    )
+
+
+def check_start(robot: Any, q0: np.ndarray) -> None:
+    """ConfigurationError naming every joint of ``q0`` outside its limits (rad | m)."""
+    from sparedof.errors import ConfigurationError
+
+    bad = [
+        f"{name} = {q:.4g} not in [{lo:.4g}, {hi:.4g}]"
+        for name, q, lo, hi in zip(robot.joint_names, q0, robot.q_min, robot.q_max, strict=True)
+        if not lo <= q <= hi
+    ]
+    if bad:
+        raise ConfigurationError(f"q0 violates the joint limits of {robot.name!r}: {bad}")
+
+
 def start_configuration(robot: Any, frame: str, offset: np.ndarray, seed: int = 0) -> np.ndarray:
-    """A start where the tool point is far from singular: neutral, or the best of a search.
+    """A start where the tool point is far from singular and every joint is at least
+    ``LIMIT_MARGIN`` of its range from its limits: neutral, or the best of a search.
 
     Scenario set-up (reads the model, like placing the cameras): the neutral
-    configuration if the tool point's position Jacobian there has σ₃/σ₁ > 0.3,
-    otherwise the best-conditioned of 400 configurations drawn in the middle half of
-    the joint ranges (±1 rad | m around neutral where a joint is unbounded).
+    configuration if it keeps the margin and the tool point's position Jacobian there
+    has σ₃/σ₁ > 0.3, otherwise the best-conditioned of 400 configurations drawn in the
+    middle half of the joint ranges (±1 rad | m around neutral where a joint is
+    unbounded).
     """
     lo, hi = np.asarray(robot.q_min, float), np.asarray(robot.q_max, float)
-    mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), robot.q_neutral)
+    with np.errstate(invalid="ignore"):  # inf − inf where a joint is unbounded
+        mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), robot.q_neutral)
     half = np.where(np.isfinite(hi - lo), 0.25 * (hi - lo), 1.0)
+    margin = np.where(np.isfinite(hi - lo), LIMIT_MARGIN * (hi - lo), 0.0)
 
     def score(q: np.ndarray) -> float:
+        if np.any(q < lo + margin) or np.any(q > hi - margin):
+            return 0.0
         s = np.linalg.svd(robot.point_jacobian(q, frame, offset), compute_uv=False)
         return float(s[2] / s[0]) if s[0] > 0 else 0.0
 
@@ -149,6 +189,8 @@ def start_configuration(robot: Any, frame: str, offset: np.ndarray, seed: int = 
     best_score = score(best)
     if best_score > 0.3:
         return best
+    if best_score == 0.0:  # neutral is too near a limit: start the search from the middle
+        best, best_score = mid.copy(), score(mid)
     rng = np.random.default_rng(seed)
     for _ in range(400):
         q = mid + half * rng.uniform(-1.0, 1.0, robot.nv)
@@ -176,12 +218,13 @@ def build(params: dict[str, Any]) -> Scenario:
     offset = np.array(params["offset"], dtype=float)
     if offset.shape != (3,):
         raise ShapeError("offset", "(3,)", offset.shape)
+    check_tool_moves(robot, frame, offset, params["seed"])
     q0 = np.array(params["q0"], dtype=float)
     if q0.size == 0 or (q0.size == 1 and n != 1):
         q0 = start_configuration(robot, frame, offset, params["seed"])
     elif q0.shape != (n,):
         raise ShapeError(f"q0 of {robot.name!r} (joints {robot.joint_names})", f"({n},)", q0.shape)
-    q0 = np.clip(q0, robot.q_min, robot.q_max)
+    check_start(robot, q0)
     dt = params["dt"]
     # the identification needs more than linear time in n: 8 n dt up to 14 joints, then n²
     hold = params["probe_time"] or max(1.0, 8.0 * n * dt * max(1.0, n / 14.0))

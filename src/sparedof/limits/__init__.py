@@ -9,7 +9,7 @@ limit subclasses :class:`Limit`. Pass any list of them as ``Stack(limits=...)``.
 from __future__ import annotations
 
 from sparedof.limits.acceleration import AccelerationLimit
-from sparedof.limits.base import Bounds, Limit, as_limits, combined_bounds, speed_caps
+from sparedof.limits.base import Bounds, Limit, as_limits, combined_bounds
 from sparedof.limits.position import JointLimits
 from sparedof.limits.velocity import VelocityLimit
 
@@ -21,5 +21,4 @@ __all__ = [
     "VelocityLimit",
     "as_limits",
     "combined_bounds",
-    "speed_caps",
 ]

@@ -41,10 +41,6 @@ class Limit(ABC):
         be reused from call to call; copy them to keep them.
         """
 
-    def speed_cap(self) -> np.ndarray | None:
-        """(n,) the largest |v_i| this limit ever admits, rad/s, or None (no such cap)."""
-        return None
-
     def violation(
         self, q: np.ndarray, v: np.ndarray | None = None, dt: float | None = None
     ) -> float:
@@ -102,12 +98,3 @@ def combined_bounds(
         np.minimum(ub, hi, out=ub)
     np.minimum(lb, ub, out=lb)  # conflicting limit sets: keep the problem feasible
     return lb, ub
-
-
-def speed_caps(limits: Sequence[Limit]) -> np.ndarray | None:
-    """(n,) the smallest speed cap over the limits that have one, rad/s, or None."""
-    caps = [c for c in (lim.speed_cap() for lim in limits) if c is not None]
-    if not caps:
-        return None
-    out: np.ndarray = np.minimum.reduce(caps)
-    return out

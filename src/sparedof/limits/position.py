@@ -13,6 +13,16 @@ min(k_lim·distance/dt, recovery·v_max) and v_max, and a joint below q_min
 symmetrically. The box never degenerates to lb = ub, and a command inside it walks
 the joint back into its limits.
 
+**With ``a_max``** (rad/s²) the position part of the box is the braking bound
+instead: v ≤ v_b(k_lim (q_max − q)) with v_b(d) the largest speed from which the
+joint, slowing down by at most a_max·dt per step, still stops within d,
+dt (v_b²/(2 a_max dt) + v_b) = d (and symmetrically below). The box then stays
+compatible with an ``AccelerationLimit`` of the same a_max at every step (from any
+command inside it, slowing down by a_max·dt is inside the next one), where the
+gain-scaled bound may demand a stop the acceleration limit forbids. Outside a limit
+the forced return speed is then at most recovery·min(v_max, a_max·dt), reachable
+from rest. For small distances both bounds are k_lim·d/dt.
+
 The pinv resolution also builds, from these limits, the soft limit-avoidance task
 ``sparedof.tasks.joint_limits.LimitAvoidance`` (parameters ``safe``, ``critical``,
 ``avoidance_gain``, ``avoidance_damping`` here).
@@ -44,6 +54,7 @@ class JointLimits(Limit):
         avoidance_damping: λ of the avoidance task, rad/rad.
         recovery: in (0, 1); outside a limit the joint must move back at least at
             min(k_lim·distance/dt, recovery·v_max).
+        a_max: (n,) rad/s², or None: with it, the braking bound (module doc).
         name: name of the limit (and of its avoidance task).
 
     Raises:
@@ -64,6 +75,7 @@ class JointLimits(Limit):
         avoidance_gain: float = 1.0,
         avoidance_damping: float = 0.1,
         recovery: float = 0.5,
+        a_max: Any = None,
         name: str = "limits",
     ) -> None:
         lo, hi, vm = _arrays(name, robot, q_min, q_max, v_max)
@@ -90,6 +102,15 @@ class JointLimits(Limit):
         self._vrec = self.recovery * self._vcap
         self._lb = np.zeros(self.n)
         self._ub = np.zeros(self.n)
+        self.a_max: np.ndarray | None = None
+        if a_max is not None:
+            am = np.array(a_max, dtype=float)
+            if am.shape != (self.n,):
+                raise ShapeError(f"{name}: a_max", f"({self.n},)", am.shape)
+            if np.any(np.isnan(am)) or np.any(am <= 0):
+                raise ConfigurationError(f"{name}: a_max must be > 0, got {am.tolist()}")
+            self.a_max = readonly(am)
+            self._am = np.minimum(am, BIG)
 
     def bounds(self, q: np.ndarray, dt: float, v_prev: np.ndarray | None = None) -> Bounds:
         """(lb, ub) on v for the next step, rad/s; lb ≤ ub always (see module doc).
@@ -98,11 +119,13 @@ class JointLimits(Limit):
         keep them.
         """
         check_q(self, q)
+        if self.a_max is not None:
+            return self._braking_bounds(q, dt)
         c = self.gain / dt
         vcap, lb, ub = self._vcap, self._lb, self._ub
-        with np.errstate(invalid="ignore"):  # inf − inf cannot happen: q is finite
-            np.multiply(np.subtract(self.q_min, q, out=lb), c, out=lb)
-            np.multiply(np.subtract(self.q_max, q, out=ub), c, out=ub)
+        # q is finite and c > 0: an infinite limit gives an infinite bound, no NaN
+        np.multiply(np.subtract(self.q_min, q, out=lb), c, out=lb)
+        np.multiply(np.subtract(self.q_max, q, out=ub), c, out=ub)
         np.maximum(lb, -vcap, out=lb)
         np.minimum(ub, vcap, out=ub)
         # outside a limit: the bound that forces the way back is at most recovery·v_max,
@@ -111,8 +134,25 @@ class JointLimits(Limit):
         np.maximum(ub, -self._vrec, out=ub)
         return lb, ub
 
-    def speed_cap(self) -> np.ndarray:
-        return self.v_max
+    def _braking_bounds(self, q: np.ndarray, dt: float) -> Bounds:
+        """The box with the braking bound (module doc), rad/s."""
+        h = self._am * dt  # the speed change allowed in one step
+        k = self.gain
+        lb, ub = self._lb, self._ub
+        with np.errstate(invalid="ignore", over="ignore"):
+            d_up = k * (self.q_max - q)
+            d_dn = k * (q - self.q_min)
+            ub[:] = _braking_speed(d_up, h, dt)
+            lb[:] = -_braking_speed(d_dn, h, dt)
+        rec = self.recovery * np.minimum(self._vcap, h)
+        out_up, out_dn = d_up < 0.0, d_dn < 0.0
+        ub[out_up] = np.maximum(d_up[out_up] / dt, -rec[out_up])
+        lb[out_dn] = np.minimum(-d_dn[out_dn] / dt, rec[out_dn])
+        np.minimum(ub, self._vcap, out=ub)
+        np.maximum(lb, -self._vcap, out=lb)
+        lb[out_up] = -self._vcap[out_up]
+        ub[out_dn] = self._vcap[out_dn]
+        return lb, ub
 
     def violation(
         self, q: np.ndarray, v: np.ndarray | None = None, dt: float | None = None
@@ -125,6 +165,14 @@ class JointLimits(Limit):
 
     def __repr__(self) -> str:
         return f"JointLimits(n={self.n}, gain={self.gain})"
+
+
+def _braking_speed(d: np.ndarray, h: np.ndarray, dt: float) -> np.ndarray:
+    """v_b with dt (v_b²/(2h) + v_b) = d, rad/s (d ≥ 0 rad, h = a_max dt rad/s), in the
+    form that stays exact as h → ∞ (then v_b = d/dt); 0 where d ≤ 0."""
+    d = np.maximum(d, 0.0)
+    out: np.ndarray = (2.0 * d / dt) / (1.0 + np.sqrt(1.0 + 2.0 * d / (h * dt)))
+    return out
 
 
 def _non_negative(name: str, value: Any) -> float:

@@ -52,9 +52,6 @@ class VelocityLimit(Limit):
         check_q(self, q)
         return self._lb, self._ub
 
-    def speed_cap(self) -> np.ndarray:
-        return self.v_max
-
     def violation(
         self, q: np.ndarray, v: np.ndarray | None = None, dt: float | None = None
     ) -> float:

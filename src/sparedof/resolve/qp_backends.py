@@ -17,8 +17,10 @@ solve goes through ``qpsolvers.solve_problem``. OSQP runs with eps_abs = eps_rel
 **OSQP fallback** (explicit, counted in ``LevelSolver.fallbacks``): when OSQP stops
 short of a solution, the level is solved once more from a cold start with rho = 1
 fixed (``OSQP_FALLBACK``), and if that fails too, unwhitened, where the result counts
-only if OSQP's polishing succeeded. If both fail, ``SolverError`` is raised with the
-problem; the user's settings (max_iter, eps) hold in every attempt.
+only if OSQP's polishing succeeded; a top level (a box on w) that OSQP solved to its
+eps but could not polish is then solved exactly by bounded-variable least squares
+(``box_qp``). If all fail, ``SolverError`` is raised with
+the problem; the user's settings (max_iter, eps) hold in every attempt.
 proxqp is called directly (dense, two-sided rows l ≤ C y ≤ u) with eps_abs = 1e-10
 and its primal-infeasibility test off (``eps_primal_inf=0``): every level is
 feasible by construction. Other solvers go through qpsolvers.
@@ -264,6 +266,27 @@ def qpsolvers_solve(
     return np.asarray(sol.x, dtype=float), "solved"
 
 
+def box_qp(
+    P: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, max_iter: int | None = None
+) -> tuple[np.ndarray | None, str]:
+    """min ½xᵀPx + qᵀx s.t. lo ≤ x ≤ hi, exactly, by bounded-variable least squares
+    (scipy's BVLS active set, at most ``max_iter`` iterations) on ‖Lᵀx + L⁻¹q‖² with
+    P = L Lᵀ (P positive definite)."""
+    from scipy.linalg import cho_factor, solve_triangular
+    from scipy.optimize import lsq_linear
+
+    try:
+        L, _ = cho_factor(P, lower=True)
+    except np.linalg.LinAlgError:
+        return None, "box fallback: P is not positive definite"
+    L = np.tril(L)
+    rhs = -solve_triangular(L, q, lower=True)
+    res = lsq_linear(L.T, rhs, bounds=(lo, hi), method="bvls", tol=1e-12, max_iter=max_iter)
+    if not res.success:
+        return None, f"box fallback: {res.message}"
+    return np.asarray(res.x, dtype=float), "solved (box fallback)"
+
+
 def is_infeasible(status: str) -> bool:
     return "infeasible" in status.lower()
 
@@ -322,6 +345,9 @@ class LevelSolver:
                 y, status = osqp_once(Py, qy, Cy, lw, uw, {**self.options, **OSQP_FALLBACK})
                 if y is None:
                     x, status = osqp_once(P, q, Cw, lw, uw, self.options, polished=True)
+                if x is None and y is None and C is None and status.endswith("polishing failed"):
+                    # a top level OSQP solved only to eps: its exact active set (BVLS)
+                    x, status = box_qp(P, q, lw, uw, self.options.get("max_iter"))
         elif name == "proxqp":
             y, status = proxqp_solve(Py, qy, Cy, lw, uw, self.options)
         else:  # the level as build_qp gives it (a box on w as lb/ub at the top)

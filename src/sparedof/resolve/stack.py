@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError, SolverNotFound
-from sparedof.limits import Limit, as_limits, combined_bounds, speed_caps
+from sparedof.limits import Limit, as_limits, combined_bounds
 from sparedof.resolve.avoidance import build_avoidance_level
 from sparedof.resolve.level import Level, LevelReport, Tolerances
 from sparedof.resolve.pinv import PinvResolution
@@ -32,9 +32,9 @@ class Stack:
     Args:
         levels: tasks or :class:`Level` objects, highest priority first.
         limits: a Limit or a list of them (``sparedof.limits``: JointLimits,
-            VelocityLimit, AccelerationLimit, or your own). qp: hard bounds on every
-            level. pinv: an avoidance task for each JointLimits plus a final
-            saturation to the limits' speed caps.
+            VelocityLimit, AccelerationLimit, or your own): hard bounds on the
+            command in both resolutions (qp: on every level's QP; pinv: saturation in
+            the null space). pinv adds a soft avoidance task for each JointLimits.
         solver: ``"pinv"`` or ``"qp"``.
         qp_solver: any installed qpsolvers solver name (``"osqp"`` by default).
         rtol: rank tolerance relative to σ_max.
@@ -108,7 +108,7 @@ class Stack:
                 workspace=self.osqp_workspace, shortcut=self.qp_shortcut,
             )  # fmt: skip
         else:
-            self._resolver = PinvResolution(self.tolerances, speed_caps(self.limits))
+            self._resolver = PinvResolution(self.tolerances)
             avoid = build_avoidance_level(self.limits)
             if avoid is not None:
                 at = len(self.levels) if self.avoidance_level is None else self.avoidance_level
@@ -174,7 +174,7 @@ class Stack:
         if not (isinstance(dt, float) and 0.0 < dt < math.inf):
             dt = check_positive("dt", dt)
         self.observe(state)
-        bounds = self.bounds(state.q, dt) if self.solver == "qp" else None
+        bounds = combined_bounds(self.limits, state.q, dt, self._v_prev) if self.limits else None
         out = self._resolver.solve(self._resolve_levels, state, dt, bounds)
         v = out.v
         self.report, self.saturation = out.reports, out.saturation
