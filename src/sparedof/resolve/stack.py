@@ -9,7 +9,7 @@ peers behind ``resolution.Resolver``: ``solve(levels, state, dt, bounds)``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -211,6 +211,10 @@ class Stack:
 
 def _as_levels(levels: Sequence[Task | Level]) -> list[Level]:
     """The stack's levels (a lone task is a level of its own); unique task names."""
+    if isinstance(levels, (Task, Level)) or not isinstance(levels, Iterable):
+        raise ConfigurationError(
+            f"Stack: expected a sequence of Task or Level, got {type(levels).__name__}"
+        )
     items = list(levels)
     if not items:
         raise ConfigurationError("a Stack needs at least one level")

@@ -11,8 +11,26 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.checks import as_vector, readonly
 from sparedof.errors import ConfigurationError, JointNotFound, ShapeError
-from sparedof.tasks.base import State, Task, as_vector, read_only
+from sparedof.tasks.base import State, Task
+
+# a target beyond this, rad | m, is refused: its squared error would overflow the
+# solver's norms long before it means anything (a target beyond a joint's limits is
+# allowed: it pushes the joint against them, as examples/04 shows)
+MAX_TARGET = 1e6
+
+
+def _check_magnitude(
+    name: str, idx: Sequence[int], names: Sequence[str], values: np.ndarray
+) -> None:
+    """ConfigurationError for a target beyond ±MAX_TARGET."""
+    for j, value in zip(idx, values, strict=True):
+        if not abs(value) <= MAX_TARGET:
+            raise ConfigurationError(
+                f"{name}: target {value:g} of joint {names[j]!r} is beyond "
+                f"±{MAX_TARGET:g} (rad | m)"
+            )
 
 
 class Posture(Task):
@@ -28,6 +46,10 @@ class Posture(Task):
         weight: weight inside a level.
         damping: λ, rad/rad.
         name: task name.
+
+    Raises:
+        ConfigurationError: a target beyond ±1e6 (rad | m), a joint selected twice
+            or none.
     """
 
     def __init__(
@@ -69,7 +91,7 @@ class Posture(Task):
             idx = [resolve(k) for k in targets]
             values = as_vector(f"{name}: targets", [float(v) for v in targets.values()])
         else:
-            full = as_vector(f"{name}: targets", targets, n)
+            full = np.array(as_vector(f"{name}: targets", targets, n))
             if joints is not None and mask is not None:
                 raise ConfigurationError(f"{name}: give joints or mask, not both")
             if mask is not None:
@@ -86,14 +108,15 @@ class Posture(Task):
             raise ConfigurationError(f"{name}: a joint is selected twice: {idx}")
         if not idx:
             raise ConfigurationError(f"{name}: no joint selected")
+        _check_magnitude(name, idx, names, np.asarray(values, dtype=float))
         self.n = n
         self.indices: tuple[int, ...] = tuple(idx)
         self.joint_names = tuple(names[i] for i in idx)
-        self.target = read_only(values)
+        self.target = readonly(np.array(values))
         S = np.zeros((len(idx), n))
         S[np.arange(len(idx)), idx] = 1.0
-        self._S = read_only(S)
-        self._e = np.zeros(len(idx))
+        self._S = readonly(S)
+        self._e = readonly(np.zeros(len(idx)))
         self._idx = np.array(idx, dtype=np.intp)
         self._all = idx == list(range(n))
 
@@ -107,15 +130,12 @@ class Posture(Task):
         return self.indices
 
     def error(self, state: State) -> np.ndarray:
-        """θ* − θ on the selected joints, rad | m."""
+        """θ* − θ on the selected joints, rad | m: a new read-only array each call."""
         q = state.q
         if q.shape != (self.n,):
             raise ShapeError(f"{self.name}: state.q", f"({self.n},)", q.shape)
-        e = self._e
-        if self._all:
-            np.subtract(self.target, q, out=e)
-        else:
-            np.subtract(self.target, q[self._idx], out=e)
+        e = self.target - (q if self._all else q[self._idx])
+        self._e = readonly(e)
         return e
 
     def jacobian(self, state: State) -> np.ndarray:
@@ -127,4 +147,5 @@ class Posture(Task):
         return float(sum((q[i] - t) ** 2 for i, t in zip(self.indices, self.target, strict=True)))
 
     def metrics(self) -> dict[str, Any]:
-        return {"error": self._e.copy(), "cost": float(self._e @ self._e)}
+        """``error``: the last error (rad | m); ``cost``: its Q = ‖e‖², rad²."""
+        return {"error": self._e, "cost": float(self._e @ self._e)}
