@@ -16,6 +16,9 @@ Groups:
   12 features, UD estimator) + Posture (7) + JointLimits; the full simulated step,
   whose servo reads the simulated cameras (Pinocchio forward kinematics and the
   projection) inside the timed step.
+- **Panda, hand out of reach, limits bind**: the model stack with the hand's pose
+  target 0.58 m away (joint 4 started 0.05 rad inside its upper limit, issue 13's
+  case): the limits bind at every step, pinv saturates in the null space (SNS).
 - **Panda, 3 levels, adaptive, controller step (sensor replayed)**: the same stacks,
   timed as a controller on a real robot runs: the camera reading is not the
   controller's cost. Each closed-loop run is recorded first (encoders and the
@@ -129,6 +132,19 @@ def panda_model_stack(setup: dict[str, Any], solver: str, **kw: Any) -> Stack:
     frame = FrameTask(robot, "panda_hand", setup["pose"], gain=10.0, mode="pose")
     posture = Posture(robot, setup["q0"], gain=1.0)
     return Stack([frame, posture], limits=JointLimits(robot), solver=solver, **kw)
+
+
+def panda_far_stack(setup: dict[str, Any], solver: str, **kw: Any) -> tuple[Stack, np.ndarray]:
+    """The model stack with the hand's pose target out of reach: the limits bind."""
+    robot = setup["robot"]
+    q0 = 0.5 * (robot.q_min + robot.q_max)
+    q0[3] = robot.q_max[3] - 0.05
+    target = np.array(robot.frame_placement(q0, "panda_hand").homogeneous)
+    target[:3, 3] += [0.3, -0.4, 0.3]
+    frame = FrameTask(robot, "panda_hand", target, gain=10.0, mode="pose")
+    posture = Posture(robot, q0, gain=1.0)
+    stack = Stack([frame, posture], limits=JointLimits(robot), solver=solver, **kw)
+    return stack, q0
 
 
 def panda_adaptive_parts(setup: dict[str, Any]) -> dict[str, Any]:
@@ -289,6 +305,22 @@ def main() -> None:
         "result is exact to ~1e-12 never lets it through, so the SVD stays. The rest "
         "of the step is the estimator update and the target (not resolve/ or tasks/). "
         "The 0.5× target is not reached without changing results."
+        "\n\nIssues 10 and 13 (branch resolve): the old tree (commit b8ba864) loaded as a "
+        "renamed package beside the new one in one process, every row of both in 31–41 "
+        "interleaved rounds timed in process CPU time (the machine ran 8 helpers, load "
+        "10–17 on 2 cores, so wall-clock medians meant little), median of the per-round "
+        "ratios to pink+daqp, old → new. After the refactor (pinv and qp behind one "
+        "interface, public LAPACK through scipy.linalg.lapack, limits as a contract), "
+        "before hard limits: model pinv 0.466 → 0.488, model qp osqp 0.983 → 0.991, model "
+        "qp daqp forced 1.580 → 1.554, adaptive pinv 0.868 → 0.874, adaptive qp osqp "
+        "1.214 → 1.227, controller pinv 0.704 → 0.725, controller qp osqp 1.028 → 1.091, "
+        "paper pinv 0.422 → 0.444, paper qp 0.522 → 0.524 (new/old paired 0.98–1.06). "
+        "With hard limits in pinv (saturation in the null space; no saturation needed in "
+        "these runs, so the cost is the box: the limits' bounds, ~4 µs, and the "
+        "membership test), two runs: model pinv 0.445/0.450 → 0.562/0.593 (new/old "
+        "1.26/1.33), adaptive pinv 0.858/0.883 → 0.982/1.052 (1.13/1.19), controller pinv "
+        "0.676/0.694 → 0.811/0.875 (1.23/1.22); qp rows 1.02–1.10; paper rig (no limits) "
+        "1.06–1.10."
     )
     bench = Bench(
         "stack", "One control step of a priority stack (pinv, qp) and pink's solve_ik", notes
@@ -346,8 +378,29 @@ def main() -> None:
             r_o = statistics.median(t / b for t, b in zip(times, ref["osqp"], strict=True))
             note = "" if i == 0 else f"paired: {r_d:.2f}× pink+daqp, {r_o:.2f}× pink+osqp"
             bench.add(label, med, q1, q3, group=g, baseline=i == 0, note=note)
+    _limits_bind(bench, setup)
     _breakdown(bench, setup)
     bench.write()
+
+
+def _limits_bind(bench: Bench, setup: dict[str, Any]) -> None:
+    """The hand out of reach: the limits bind at every step (pinv's SNS, qp's solver)."""
+    g = "Panda, hand out of reach, limits bind"
+    fns: dict[str, Callable[[], object]] = {}
+    for label, solver, kw in (
+        ("pinv (SNS)", "pinv", {}),
+        ("qp osqp ws shortcut", "qp", {"qp_solver": "osqp"}),
+        ("qp daqp shortcut", "qp", {"qp_solver": "daqp"}),
+    ):
+        stack, q0 = panda_far_stack(setup, solver, **kw)
+        fns[label] = _loop(stack, q0)
+    samples = _interleaved(fns)
+    ref = samples["pinv (SNS)"]
+    for i, (label, times) in enumerate(samples.items()):
+        med, q1, q3 = _quartiles(times)
+        r = statistics.median(t / b for t, b in zip(times, ref, strict=True))
+        note = "" if i == 0 else f"paired: {r:.2f}× pinv"
+        bench.add(label, med, q1, q3, group=g, baseline=i == 0, note=note)
 
 
 def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:

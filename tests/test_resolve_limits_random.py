@@ -148,3 +148,27 @@ def test_lower_levels_cost_the_top_level_nothing(panda, solver):
         v = full.solve(state, DT)
         J = panda.point_jacobian(q, "panda_hand")
         np.testing.assert_allclose(J @ v, J @ alone, atol=1e-6 if solver == "qp" else 1e-9)
+
+
+@pytest.mark.parametrize("solver", ["pinv", "qp"])
+def test_issue_13_case(panda, solver):
+    """Issue 13's report: a hand pose task, joint 4 started 0.05 rad inside its upper
+    limit. pinv crossed joints 4 and 6 by up to 1.11 rad; now every command is inside
+    JointLimits.bounds() and no joint leaves its range."""
+    from sparedof.tasks import FrameTask
+
+    q = 0.5 * (panda.q_min + panda.q_max)
+    q[3] = panda.q_max[3] - 0.05
+    target = np.array(panda.frame_placement(q, "panda_hand").homogeneous)
+    target[:3, 3] += [0.3, -0.4, 0.3]  # out of reach: the limits must bind
+    hand = FrameTask(panda, "panda_hand", target, gain=10.0, mode="pose")
+    limits = JointLimits(panda)
+    stack = Stack([hand], limits=[limits], solver=solver)
+    worst_bound = 0.0
+    for k in range(300):
+        lb, ub = (x.copy() for x in limits.bounds(q, DT))
+        v = stack.solve(State(k * DT, q), DT)
+        worst_bound = max(worst_bound, float(np.max(lb - v)), float(np.max(v - ub)))
+        q = q + DT * v
+        assert limits.violation(q) <= TOL, (k, q)
+    assert worst_bound <= TOL

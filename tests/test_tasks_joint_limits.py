@@ -60,3 +60,38 @@ def test_bad_limits():
     lim = JointLimits(q_min=[0.0], q_max=[1.0], v_max=[1.0])
     with pytest.raises(ShapeError):
         lim.bounds(np.zeros(2), 0.01)
+
+
+def test_braking_bounds_stay_compatible_with_the_acceleration_limit():
+    """With a_max, from any command inside the box, slowing down by a_max·dt is inside
+    the next box: the position and acceleration boxes never conflict."""
+    from sparedof.limits import AccelerationLimit, combined_bounds
+
+    a_max, dt = np.array([5.0, 50.0]), 0.01
+    lim = JointLimits(q_min=[-1.0, -1.0], q_max=[1.0, 1.0], v_max=[2.0, 2.0], a_max=a_max)
+    acc = AccelerationLimit(a_max=a_max)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        q, v = rng.uniform(-1.0, 1.0, 2), np.zeros(2)
+        for _ in range(100):  # drive each joint at the top of its box, towards its limit
+            lb, ub = combined_bounds([lim, acc], q, dt, v)
+            assert np.all(lb <= ub)
+            lb0, ub0 = lim.bounds(q, dt)
+            lba, uba = acc.bounds(q, dt, v)
+            assert np.all(np.maximum(lb0, lba) <= np.minimum(ub0, uba) + 1e-12)  # no conflict
+            v = ub.copy()
+            q = q + dt * v
+            assert lim.violation(q) <= 1e-12
+    # for small distances the braking bound is the gain-scaled one
+    near = JointLimits(q_min=[-1.0], q_max=[1.0], v_max=[10.0], a_max=[1e6])
+    plain = JointLimits(q_min=[-1.0], q_max=[1.0], v_max=[10.0])
+    q = np.array([1.0 - 1e-4])
+    np.testing.assert_allclose(near.bounds(q, dt)[1], plain.bounds(q, dt)[1], rtol=1e-3)
+
+
+def test_braking_bounds_outside_force_the_way_back_from_rest():
+    lim = JointLimits(q_min=[-1.0], q_max=[1.0], v_max=[2.0], a_max=[10.0], recovery=0.5)
+    lb, ub = lim.bounds(np.array([1.3]), 0.01)
+    assert lb[0] == -2.0 and -0.1 <= ub[0] < 0.0  # back, at a speed reachable from rest
+    with pytest.raises(ConfigurationError, match="a_max"):
+        JointLimits(q_min=[-1.0], q_max=[1.0], v_max=[2.0], a_max=[0.0])

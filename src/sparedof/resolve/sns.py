@@ -50,33 +50,39 @@ class Scale(NamedTuple):
     bound: float
 
 
-def scale_interval(c: np.ndarray, a: np.ndarray, bounds: Bounds, free: np.ndarray) -> Scale:
-    """Task scales s ∈ [0, 1] with lb ≤ c + s a ≤ ub on the ``free`` joints (a mask)."""
-    lb, ub = bounds
-    with np.errstate(divide="ignore", invalid="ignore"):
-        to_ub = (ub - c) / a
-        to_lb = (lb - c) / a
-    up = np.where(a > 0, to_ub, to_lb)  # s at which the joint meets the bound it moves to
-    down = np.where(a > 0, to_lb, to_ub)
-    flat = np.abs(a) <= 1e-15
-    out = flat & ((c < lb - FEASIBLE) | (c > ub + FEASIBLE))  # off its box for every s
-    up = np.where(flat, np.inf, up)
-    down = np.where(flat, -np.inf, down)
-    up[~free] = np.inf
-    down[~free] = -np.inf
-    if np.any(out & free):
-        j = int(np.flatnonzero(out & free)[0])
-        return Scale(1.0, 0.0, j, float(ub[j] if c[j] > ub[j] else lb[j]))
-    j = int(np.argmin(up))
-    hi = min(1.0, float(up[j]))
-    lo = max(0.0, float(np.max(down)))
-    if lo > hi and up[j] >= 0.0:
-        # no scale works, but the joint limiting hi is not past its bound: the joint
-        # that enters its box too late is the critical one, held on the bound it is past
-        j = int(np.argmax(down))
-        return Scale(lo, hi, j, float(ub[j] if c[j] > ub[j] else lb[j]))
-    bound = float(ub[j] if a[j] > 0 else lb[j])
-    return Scale(lo, hi, j if hi < 1.0 else -1, bound)
+def scale_interval(c: np.ndarray, a: np.ndarray, bounds: Bounds, free: list[bool]) -> Scale:
+    """Task scales s ∈ [0, 1] with lb ≤ c + s a ≤ ub on the ``free`` joints.
+
+    The most critical joint is the one that meets its bound at the smallest s (held on
+    that bound next); when no s works, a joint already past the bound it moves to, or
+    else the one that comes back inside its box last (held on the bound it is past).
+    Plain floats: n is small.
+    """
+    lb, ub = bounds[0].tolist(), bounds[1].tolist()
+    hi, lo = 1.0, 0.0
+    j_hi, j_lo = -1, -1
+    up_min = np.inf
+    for i, (ci, ai, li, ui, fi) in enumerate(
+        zip(c.tolist(), a.tolist(), lb, ub, free, strict=True)
+    ):
+        if not fi:
+            continue
+        if abs(ai) <= 1e-15:
+            if ci < li - FEASIBLE or ci > ui + FEASIBLE:  # off its box for every s
+                return Scale(1.0, 0.0, i, ui if ci > ui else li)
+            continue
+        up, down = ((ui - ci) / ai, (li - ci) / ai) if ai > 0 else ((li - ci) / ai, (ui - ci) / ai)
+        if up < up_min:
+            up_min, j_hi = up, i
+        if down > lo:
+            lo, j_lo = down, i
+    hi = min(hi, up_min)
+    if lo > hi and up_min >= 0.0 and j_lo >= 0:
+        ci = float(c[j_lo])
+        return Scale(lo, hi, j_lo, ub[j_lo] if ci > ub[j_lo] else lb[j_lo])
+    if hi >= 1.0 or j_hi < 0:
+        return Scale(lo, hi, -1, 0.0)
+    return Scale(lo, hi, j_hi, ub[j_hi] if a[j_hi] > 0 else lb[j_hi])
 
 
 def _affine(
@@ -139,7 +145,7 @@ def saturate_level(
     """
     n = v.shape[0]
     r = n if Z is None else Z.shape[1]
-    free = np.ones(n, dtype=bool)
+    free = [True] * n
     held: list[int] = []
     values: list[float] = []
     c, a = v, step - v
