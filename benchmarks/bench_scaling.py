@@ -6,7 +6,8 @@ The stack is the URDF swap-in's (``tasks/urdf_swap.py``) on the generated chains
 ``robots/chains/chain{7,14,28,56}.urdf``: the probe level (finished, so it takes no
 room), an AdaptiveVisualServo on the tool point (4 features seen by two cameras,
 4×n UD estimator with the gap detector), a Posture on all n joints in the detected
-null space, and JointLimits (avoidance and saturation in pinv; hard bounds in qp).
+null space, and JointLimits (hard bounds in both: saturation in the null space in
+pinv, bounds on every level in qp; pinv also adds the soft avoidance task).
 
 A step is everything a controller does per sample, timed in closed loop
 (q ← q + dt·v): the servo measures its features (the simulated camera: Pinocchio

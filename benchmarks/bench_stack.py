@@ -84,10 +84,44 @@ def _quartiles(samples: list[float]) -> tuple[float, float, float]:
 
 
 def _interleaved(fns: dict[str, Callable[[], object]], rounds: int = 31) -> dict[str, list[float]]:
-    """Time per call of each function, measured in alternating rounds (same load for all)."""
-    out = interleaved(fns, rounds=rounds, warmup=20)  # warm-up: imports, first setups
+    """Time per call of each function, measured in alternating rounds (same load for all).
+
+    With ``SPAREDOF_BENCH_CPU=1`` the rounds are timed in this process's CPU time
+    (``time.process_time``) instead of wall-clock time: on a shared machine other
+    processes' load then counts for nothing (cache contention still does).
+    """
+    if os.environ.get("SPAREDOF_BENCH_CPU") == "1":
+        out = _cpu_rounds(fns, rounds)
+    else:
+        out = interleaved(fns, rounds=rounds, warmup=20)  # warm-up: imports, first setups
     for label, times in out.items():
         print(f"[stack] {label}: {statistics.median(times) * 1e6:.1f} µs", flush=True)
+    return out
+
+
+def _cpu_rounds(
+    fns: dict[str, Callable[[], object]], rounds: int, batch_s: float = 0.02
+) -> dict[str, list[float]]:
+    """As ``harness.interleaved``, in process CPU time: s per call, one list per case."""
+    numbers = {}
+    for label, fn in fns.items():
+        for _ in range(20):  # warm-up: imports, first setups
+            fn()
+        t0 = time.process_time()
+        for _ in range(20):
+            fn()
+        numbers[label] = max(1, int(batch_s / max((time.process_time() - t0) / 20, 1e-7)))
+    out: dict[str, list[float]] = {label: [] for label in fns}
+    gc.disable()
+    try:
+        for _ in range(rounds):
+            for label, fn in fns.items():
+                t0 = time.process_time()
+                for _ in range(numbers[label]):
+                    fn()
+                out[label].append((time.process_time() - t0) / numbers[label])
+    finally:
+        gc.enable()
     return out
 
 
@@ -271,11 +305,14 @@ def pink_step(setup: dict[str, Any], qp_solver: str) -> Callable[[], object]:
 def main() -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     notes = __doc__.split("Groups:", 1)[1] if __doc__ else ""
+    cpu = os.environ.get("SPAREDOF_BENCH_CPU") == "1"
     notes += (
-        f"\nLoad average (1 min) at the start: {load:.2f} on {os.cpu_count()} cores. The Panda "
-        "rows are measured in 31 interleaved rounds (every row, then again), and the notes "
-        "give the median of the per-round ratios to pink, which the machine's load cancels."
-        "\nTargets (issue 4): Panda pinv at least 2× faster than pink+daqp (ratio ≤ 0.5), "
+        f"\nLoad average (1 min) at the start: {load:.2f} on {os.cpu_count()} cores. Every "
+        "group is measured in 31 interleaved rounds (every row, then again), and the notes "
+        "give the median of the per-round ratios to the group's first row, which the "
+        "machine's load cancels"
+        + (", timed in process CPU time (SPAREDOF_BENCH_CPU=1)." if cpu else ".")
+        + "\nTargets (issue 4): Panda pinv at least 2× faster than pink+daqp (ratio ≤ 0.5), "
         "for the controller step (the sensor replayed); qp with OSQP no slower than "
         "pink+OSQP (note ≤ 1)."
         "\n\nBefore the control-step work (resolve/, tasks/, features, camera, robot as of "
@@ -328,7 +365,7 @@ def main() -> None:
     # ---------------------------------------------------------- paper rig
     g = "paper rig, 2 levels (adaptive servo + posture)"
     stack, q0 = paper_stack("pinv")
-    bench.time("pinv", _loop(stack, q0, 0.033), group=g, baseline=True)
+    paper_fns: dict[str, Callable[[], object]] = {"pinv": _loop(stack, q0, 0.033)}
     for label, kw in [
         ("qp osqp ws shortcut", {"qp_solver": "osqp"}),
         ("qp osqp ws forced", {"qp_solver": "osqp", "qp_shortcut": False}),
@@ -341,7 +378,8 @@ def main() -> None:
         ("qp proxqp forced", {"qp_solver": "proxqp", "qp_shortcut": False}),
     ]:
         stack, q0 = paper_stack("qp", **kw)
-        bench.time(label, _loop(stack, q0, 0.033), group=g)
+        paper_fns[label] = _loop(stack, q0, 0.033)
+    _add_paired(bench, g, _interleaved(paper_fns), "pinv")
 
     # ---------------------------------------------------------- Panda
     setup = panda_setup()
@@ -388,19 +426,23 @@ def _limits_bind(bench: Bench, setup: dict[str, Any]) -> None:
     g = "Panda, hand out of reach, limits bind"
     fns: dict[str, Callable[[], object]] = {}
     for label, solver, kw in (
-        ("pinv (SNS)", "pinv", {}),
+        ("pinv", "pinv", {}),
         ("qp osqp ws shortcut", "qp", {"qp_solver": "osqp"}),
         ("qp daqp shortcut", "qp", {"qp_solver": "daqp"}),
     ):
         stack, q0 = panda_far_stack(setup, solver, **kw)
         fns[label] = _loop(stack, q0)
-    samples = _interleaved(fns)
-    ref = samples["pinv (SNS)"]
+    _add_paired(bench, g, _interleaved(fns), "pinv")
+
+
+def _add_paired(bench: Bench, group: str, samples: dict[str, list[float]], ref: str) -> None:
+    """One row per case, the first the baseline; notes: the median per-round ratio."""
+    base = samples[next(iter(samples))]
     for i, (label, times) in enumerate(samples.items()):
         med, q1, q3 = _quartiles(times)
-        r = statistics.median(t / b for t, b in zip(times, ref, strict=True))
-        note = "" if i == 0 else f"paired: {r:.2f}× pinv"
-        bench.add(label, med, q1, q3, group=g, baseline=i == 0, note=note)
+        r = statistics.median(t / b for t, b in zip(times, base, strict=True))
+        note = "" if i == 0 else f"paired: {r:.2f}× {ref}"
+        bench.add(label, med, q1, q3, group=group, baseline=i == 0, note=note)
 
 
 def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:

@@ -84,3 +84,15 @@ def test_bad_limits():
         VelocityLimit()
     with pytest.raises(ShapeError):
         AccelerationLimit(a_max=[1.0, 1.0]).bounds(np.zeros(3), 0.01)
+
+
+def test_acceleration_limit_restarts_at_rest_when_time_goes_back(rng):
+    a_max = np.full(N, 2.0)
+    stack = Stack([_task(rng)], limits=[AccelerationLimit(a_max=a_max)], solver="pinv")
+    q = np.zeros(N)
+    for k in range(20):
+        v = stack.solve(State(k * 0.01, q), 0.01)
+        q = q + 0.01 * v
+    assert np.max(np.abs(v)) > 0.3
+    first = stack.solve(State(0.0, np.zeros(N)), 0.01)  # a new run: from rest again
+    assert np.max(np.abs(first)) <= 2.0 * 0.01 + 1e-12

@@ -102,6 +102,9 @@ class JointLimits(Limit):
         self._vrec = self.recovery * self._vcap
         self._lb = np.zeros(self.n)
         self._ub = np.zeros(self.n)
+        self._shape = (self.n,)
+        self._dt, self._c = 0.0, 0.0
+        self._cq_min, self._cq_max = lo, hi
         self.a_max: np.ndarray | None = None
         if a_max is not None:
             am = np.array(a_max, dtype=float)
@@ -118,14 +121,19 @@ class JointLimits(Limit):
         ``v_prev`` is not used. The arrays are reused from call to call; copy them to
         keep them.
         """
-        check_q(self, q)
+        if q.shape != self._shape:
+            check_q(self, q)
         if self.a_max is not None:
             return self._braking_bounds(q, dt)
-        c = self.gain / dt
         vcap, lb, ub = self._vcap, self._lb, self._ub
-        # q is finite and c > 0: an infinite limit gives an infinite bound, no NaN
-        np.multiply(np.subtract(self.q_min, q, out=lb), c, out=lb)
-        np.multiply(np.subtract(self.q_max, q, out=ub), c, out=ub)
+        if dt != self._dt:  # k_lim q_min / dt and k_lim q_max / dt, kept while dt holds
+            c = self.gain / dt
+            self._dt, self._c = dt, c
+            self._cq_min, self._cq_max = self.q_min * c, self.q_max * c
+        # k_lim (q_min − q)/dt: q is finite, so an infinite limit gives an infinite bound
+        cq = q * self._c
+        np.subtract(self._cq_min, cq, out=lb)
+        np.subtract(self._cq_max, cq, out=ub)
         np.maximum(lb, -vcap, out=lb)
         np.minimum(ub, vcap, out=ub)
         # outside a limit: the bound that forces the way back is at most recovery·v_max,

@@ -19,11 +19,10 @@ class AvoidanceLevel(Level):
         self.avoidance: tuple[LimitAvoidance, ...] = tuple(tasks)
 
     def idle(self, state: State) -> bool:
-        active = False
+        engaged = False
         for task in self.avoidance:
-            task.activation(state.q)
-            active = active or task.active
-        return not active
+            engaged = task.engaged(state.q) or engaged  # every task updates
+        return not engaged
 
 
 def build_avoidance_level(limits: Sequence[Limit]) -> AvoidanceLevel | None:

@@ -86,8 +86,23 @@ class Level:
             ShapeError: a task's Jacobian is not (m, n) or its error not (m,).
         """
         n = state.q.shape[0]
-        if len(self.tasks) == 1:
-            return self._assemble_one(state, n)
+        if len(self.tasks) == 1:  # the usual case, inline: no numpy call when J, e are float
+            t = self.tasks[0]
+            J = t.jacobian(state)
+            if type(J) is not np.ndarray or J.dtype != np.float64:
+                J = np.asarray(J, dtype=float)
+            e = t.error(state)
+            if type(e) is not np.ndarray or e.dtype != np.float64:
+                e = np.asarray(e, dtype=float)
+            sh = J.shape
+            if len(sh) != 2 or sh[1] != n or e.shape != (sh[0],):
+                _check_task(t, J, e, n)
+            s = self._sqrt_w[0]
+            r = e * (s * t.gain)  # a new array: e may be the task's own buffer
+            if s != 1.0:
+                J = J * s
+            N = t.null_space(state)
+            return J, r, None if N is None else [N]
         tol = tol or Tolerances()
         blocks = []
         nulls: list[np.ndarray] = []
@@ -117,26 +132,6 @@ class Level:
             )
             nulls.append(null_space(model_rows, tol.rtol, tol.atol))
         return Jb, rb, nulls or None
-
-    def _assemble_one(
-        self, state: State, n: int
-    ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray] | None]:
-        t = self.tasks[0]
-        J = t.jacobian(state)
-        if type(J) is not np.ndarray or J.dtype != np.float64:  # no numpy call when it is
-            J = np.asarray(J, dtype=float)
-        e = t.error(state)
-        if type(e) is not np.ndarray or e.dtype != np.float64:
-            e = np.asarray(e, dtype=float)
-        sh = J.shape
-        if len(sh) != 2 or sh[1] != n or e.shape != (sh[0],):
-            _check_task(t, J, e, n)
-        s = self._sqrt_w[0]
-        r = e * (s * t.gain)  # a new array: e may be the task's own buffer
-        if s != 1.0:
-            J = J * s
-        N = t.null_space(state)
-        return J, r, None if N is None else [N]
 
     def idle(self, state: State) -> bool:
         """True when the level has nothing to do at ``state`` (an empty task) and leaves

@@ -60,12 +60,10 @@ class PinvResolution:
         When the unconstrained hierarchy already lies in the box it is the answer (as
         the QP's shortcut); otherwise the levels are solved again with saturation.
         """
-        box = None if bounds is None else _Box(bounds)
-        if box is None or not box.moved:
-            out = self._pass(levels, state, None)
-            if box is None or box.holds(out.v):
-                return out
-        return self._pass(levels, state, box)
+        out = self._pass(levels, state, None)
+        if bounds is None or _within(out.v, bounds):
+            return out
+        return self._pass(levels, state, _Box(bounds))
 
     def _pass(self, levels: Sequence[Level], state: State, box: _Box | None) -> Resolution:
         """One pass over the levels; with ``box``, each level's command stays inside it."""
@@ -157,6 +155,15 @@ class PinvResolution:
             F = free_space_after(Z, ONE, rank, nulls, tol)
         report.append(LevelReport(level.name, rank, np.array([norm]), F, v, nulls is not None))
         return v, F, scale
+
+
+def _within(v: np.ndarray, bounds: Bounds) -> bool:
+    """lb ≤ v ≤ ub for every joint (a plain loop: n is small)."""
+    lb, ub = bounds
+    for lo, x, hi in zip(lb.tolist(), v.tolist(), ub.tolist(), strict=True):
+        if not lo <= x <= hi:
+            return False
+    return True
 
 
 class _Box:

@@ -22,7 +22,8 @@ the level always has a feasible answer (at worst s = 0: it changes nothing). The
 level only moves in Z, so no level costs the levels above anything, whatever the
 limits. (Flacco et al. scale the task velocity ẋ_k; here it is the level's residual
 b = r_k − J_k v_{k-1}, which equals ẋ_k at the top level and keeps s = 0 feasible
-below it.) All velocities are rad/s | m/s.
+below it.) All velocities are rad/s | m/s. Evidence and the other differences from
+the paper: docs/notes/limits.md.
 """
 
 from __future__ import annotations
@@ -168,6 +169,6 @@ def saturate_level(
         c, a, kf, cols = nxt
         if cols == 0 or kf < level_rank:  # the joints left cannot realise the task
             break
-    if best_s < 0.0:  # pragma: no cover - the first interval always holds s = 0
+    if best_s < 0.0:  # v itself, inside the box but for rounding (the final clip)
         return v, 0.0
     return best_c + best_s * best_a, best_s

@@ -117,6 +117,7 @@ class Stack:
         self.saturation = 1.0
         self._last: tuple[float, bytes] | None = None
         self._v_prev: np.ndarray | None = None  # the last command (acceleration limits)
+        self._t_prev = -math.inf
 
     @property
     def qp_fallbacks(self) -> int:
@@ -162,7 +163,8 @@ class Stack:
 
     def bounds(self, q: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray] | None:
         """The intersection of the limits' boxes on v for the next step, rad/s (None
-        without limits), given the last command."""
+        without limits), given the last command (none, i.e. at rest, before the first
+        solve and after a solve at an earlier time than the one before)."""
         return combined_bounds(self.limits, q, dt, self._v_prev)
 
     def solve(self, state: State, dt: float) -> np.ndarray:
@@ -173,6 +175,9 @@ class Stack:
         """
         if not (isinstance(dt, float) and 0.0 < dt < math.inf):
             dt = check_positive("dt", dt)
+        if state.t < self._t_prev:  # time went back: a new run, starting at rest
+            self._v_prev = None
+        self._t_prev = state.t
         self.observe(state)
         bounds = combined_bounds(self.limits, state.q, dt, self._v_prev) if self.limits else None
         out = self._resolver.solve(self._resolve_levels, state, dt, bounds)

@@ -87,6 +87,11 @@ class LimitAvoidance(Task):
         self.active = bool(a.any())
         self._key = key
 
+    def engaged(self, q: np.ndarray) -> bool:
+        """True when some joint of q (rad | m, float array) is beyond its safe zone."""
+        self._update(q)
+        return self.active
+
     def activation(self, q: np.ndarray) -> np.ndarray:
         """a_i ∈ [0, 1] per joint: 0 in the safe zone, 1 past the critical boundary.
 
