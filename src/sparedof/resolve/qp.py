@@ -174,8 +174,8 @@ class QPResolution:
             v = v + (w if Z is None else Z @ w)
             Z = free_space_after(Z, Vt, rank, nulls, self.tol)
             report.append(LevelReport(level.name, rank, s, Z, v, nulls is not None, how))
-        if bounds is not None:  # the solver's residual (~1e-9 rad/s) projected out
-            v = np.clip(v, bounds[0], bounds[1])
+        if bounds is not None and any(rep.solved_by == self.solver.name for rep in report):
+            v = np.clip(v, bounds[0], bounds[1])  # the solver's residual (~1e-9 rad/s)
         return Resolution(v, report, 1.0)
 
 
