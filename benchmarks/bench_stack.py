@@ -353,11 +353,15 @@ def main() -> None:
         "1.214 → 1.227, controller pinv 0.704 → 0.725, controller qp osqp 1.028 → 1.091, "
         "paper pinv 0.422 → 0.444, paper qp 0.522 → 0.524 (new/old paired 0.98–1.06). "
         "With hard limits in pinv (saturation in the null space; no saturation needed in "
-        "these runs, so the cost is the box: the limits' bounds, ~4 µs, and the "
-        "membership test), two runs: model pinv 0.445/0.450 → 0.562/0.593 (new/old "
-        "1.26/1.33), adaptive pinv 0.858/0.883 → 0.982/1.052 (1.13/1.19), controller pinv "
-        "0.676/0.694 → 0.811/0.875 (1.23/1.22); qp rows 1.02–1.10; paper rig (no limits) "
-        "1.06–1.10."
+        "these runs, so the cost is the box: the limits' bounds, ~3.5 µs, and the "
+        "membership test, ~1 µs; 27 → 35 µs for the model stack's resolution at a fixed "
+        "state), final run (41 rounds): model pinv 0.446 → 0.567 (new/old 1.28), adaptive "
+        "pinv 0.866 → 1.021 (1.19), controller pinv 0.703 → 0.837 (1.22); model qp osqp "
+        "0.951 → 1.020 (1.10), model qp daqp forced 1.706 → 1.802 (1.05), adaptive qp osqp "
+        "1.234 → 1.492 (1.09), controller qp osqp 1.063 → 1.204 (1.11); paper rig (no "
+        "limits) pinv 1.05, qp 1.04. The full simulated adaptive pinv step is no longer "
+        "ahead of pink+daqp under this load (the old tree: 0.87×); the model step and the "
+        "controller step are."
     )
     bench = Bench(
         "stack", "One control step of a priority stack (pinv, qp) and pink's solve_ik", notes
