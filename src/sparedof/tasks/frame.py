@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -19,7 +19,8 @@ from sparedof.checks import readonly
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.tasks.base import State, Task
 
-MODES = ("position", "pose")
+FrameMode = Literal["position", "pose"]
+MODES: tuple[FrameMode, ...] = ("position", "pose")
 
 
 def _as_target(value: Any, mode: str) -> tuple[np.ndarray, np.ndarray | None]:
@@ -60,6 +61,12 @@ class FrameTask(Task):
         damping: λ, m/rad.
         weight: weight inside a level.
         name: task name (default the frame's name).
+
+    Raises:
+        FrameNotFound: an unknown frame (lists the valid ones).
+        ConfigurationError: an unknown mode, a pose mode with a point target, a
+            non-finite target, or a mask that selects no row.
+        ShapeError: a target or mask of the wrong shape.
     """
 
     def __init__(
@@ -69,7 +76,7 @@ class FrameTask(Task):
         target: Any,
         gain: float = 1.0,
         *,
-        mode: str | None = None,
+        mode: FrameMode | None = None,
         mask: Sequence[bool] | np.ndarray | None = None,
         damping: float = 1e-3,
         weight: float = 1.0,

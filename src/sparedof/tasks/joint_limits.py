@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.checks import readonly
 from sparedof.limits import JointLimits
 from sparedof.tasks.base import State, Task
 
@@ -42,9 +43,9 @@ class LimitAvoidance(Task):
         self._safe_hi = np.where(finite, hi - band, np.inf)
         self._width = np.where(finite, limits.critical * band, 1.0)
         n = limits.n
-        self._J = np.zeros((n, n))
-        self._e = np.zeros(n)
-        self._a = np.zeros(n)
+        self._J = readonly(np.zeros((n, n)))
+        self._e = readonly(np.zeros(n))
+        self._a = readonly(np.zeros(n))
         # plain floats for the per-joint loop (infinite limits never activate)
         self._lo_l = self._safe_lo.tolist()
         self._hi_l = self._safe_hi.tolist()
@@ -57,11 +58,13 @@ class LimitAvoidance(Task):
         return self.limits.n
 
     def _update(self, q: np.ndarray) -> None:
-        """Activation, error and Jacobian at q, in one pass of plain floats (n is small)."""
+        """Activation, error and Jacobian at q, in one pass of plain floats (n is small).
+
+        Each change makes new read-only arrays: what a caller holds is never overwritten.
+        """
         key = q.tobytes()
         if key == self._key:
             return
-        a, e, J = self._a, self._e, self._J
         lo, hi, width = self._lo_l, self._hi_l, self._w_l
         values = q.tolist()
         if not self.active and all(
@@ -69,6 +72,8 @@ class LimitAvoidance(Task):
         ):
             self._key = key  # still all in the safe zone: a, e and J stay zero
             return
+        n = len(values)
+        a, e, J = np.zeros(n), np.zeros(n), np.zeros((n, n))
         for i, qi in enumerate(values):
             if qi < lo[i]:
                 x = (lo[i] - qi) / width[i]
@@ -77,13 +82,13 @@ class LimitAvoidance(Task):
                 x = (qi - hi[i]) / width[i]
                 bound = hi[i]
             else:
-                a[i] = e[i] = J[i, i] = 0.0
                 continue
             if x > 1.0:
                 x = 1.0
             ai = x * x * (3.0 - 2.0 * x)
             a[i] = J[i, i] = ai
             e[i] = ai * (bound - qi)
+        self._a, self._e, self._J = readonly(a), readonly(e), readonly(J)
         self.active = bool(a.any())
         self._key = key
 
@@ -93,31 +98,23 @@ class LimitAvoidance(Task):
         return self.active
 
     def activation(self, q: np.ndarray) -> np.ndarray:
-        """a_i ∈ [0, 1] per joint: 0 in the safe zone, 1 past the critical boundary.
-
-        Read-only; the next call may change it."""
+        """a_i ∈ [0, 1] per joint: 0 in the safe zone, 1 past the critical boundary
+        (read-only)."""
         self._update(np.asarray(q, dtype=float))
-        return _view(self._a)
+        return self._a
 
     def error(self, state: State) -> np.ndarray:
         """a_i·(q_safe,i − q_i), rad (read-only)."""
         self._update(state.q)
-        return _view(self._e)
+        return self._e
 
     def jacobian(self, state: State) -> np.ndarray:
         """diag(a), (n, n) (read-only)."""
         self._update(state.q)
-        return _view(self._J)
+        return self._J
 
     def metrics(self) -> dict[str, Any]:
-        return {"activation": self._a.copy()}
-
-
-def _view(a: np.ndarray) -> np.ndarray:
-    """A read-only view of an internal buffer (the next update changes it)."""
-    out = a.view()
-    out.flags.writeable = False
-    return out
+        return {"activation": self._a}
 
 
 __all__ = ["JointLimits", "LimitAvoidance"]
