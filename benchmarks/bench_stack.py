@@ -54,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Bench, interleaved
+from benchmarks.harness import Bench, interleaved, quick
 from sparedof.resolve import Stack
 from sparedof.tasks import AdaptiveVisualServo, FrameTask, JointLimits, Posture, State
 
@@ -102,7 +102,10 @@ def _interleaved(fns: dict[str, Callable[[], object]], rounds: int = 31) -> dict
 def _cpu_rounds(
     fns: dict[str, Callable[[], object]], rounds: int, batch_s: float = 0.02
 ) -> dict[str, list[float]]:
-    """As ``harness.interleaved``, in process CPU time: s per call, one list per case."""
+    """As ``harness.interleaved``, in process CPU time: s per call, one list per case
+    (a quick run: 3 rounds of small batches)."""
+    if quick():
+        rounds, batch_s = min(rounds, 3), min(batch_s, 0.002)
     numbers = {}
     for label, fn in fns.items():
         for _ in range(20):  # warm-up: imports, first setups
@@ -227,7 +230,7 @@ def panda_adaptive_stack(
 
 
 def panda_replay(
-    setup: dict[str, Any], solver: str, steps: int = REPLAY_STEPS, **kw: Any
+    setup: dict[str, Any], solver: str, steps: int | None = None, **kw: Any
 ) -> Callable[[], object]:
     """The controller step alone: the closed-loop run's encoders and camera measurements
     are recorded first, then fed back through a plain measurement function.
@@ -237,6 +240,8 @@ def panda_replay(
     checked on the first 300 steps. At the end of the recording the replay starts
     over with a fresh stack.
     """
+    if steps is None:
+        steps = 300 if quick() else REPLAY_STEPS
     features = panda_adaptive_parts(setup)["features"]
     sim = panda_adaptive_stack(setup, solver, **kw)
     Q, X, V = [], [], []
@@ -457,6 +462,8 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
     projection), and the servo gets that reading through a plain measurement
     function; the estimator's ``update`` is wrapped by a timer (~0.1 µs of overhead).
     """
+    if quick():
+        steps = 300
     features = panda_adaptive_parts(setup)["features"]
     box: dict[str, Any] = {}
     stack = panda_adaptive_stack(setup, "pinv", sensor=lambda s: box["x"])
