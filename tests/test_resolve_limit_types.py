@@ -96,3 +96,18 @@ def test_acceleration_limit_restarts_at_rest_when_time_goes_back(rng):
     assert np.max(np.abs(v)) > 0.3
     first = stack.solve(State(0.0, np.zeros(N)), 0.01)  # a new run: from rest again
     assert np.max(np.abs(first)) <= 2.0 * 0.01 + 1e-12
+
+
+def test_conflicting_boxes_keep_the_earlier_limit():
+    """A joint near its lower limit, moving down fast: the acceleration box lies below
+    the position box. The position limit, first in the list, wins."""
+    pos = JointLimits(q_min=[-1.0, -1.0], q_max=[1.0, 1.0], v_max=[5.0, 5.0])
+    acc = AccelerationLimit(a_max=[10.0, 10.0])
+    q, dt = np.array([-0.99, 0.0]), 0.01
+    v_prev = np.array([-3.0, 0.0])
+    lb, ub = combined_bounds([pos, acc], q, dt, v_prev)
+    p_lb, _ = pos.bounds(q, dt)
+    assert lb[0] == ub[0] == p_lb[0]  # the position box's lower end: never past q_min
+    np.testing.assert_allclose([lb[1], ub[1]], [-0.1, 0.1])  # no conflict: intersection
+    lb2, ub2 = combined_bounds([acc, pos], q, dt, v_prev)
+    assert lb2[0] == ub2[0] == pytest.approx(-3.0 + 0.1)  # acceleration first: it wins

@@ -3,7 +3,8 @@
 A box around the previous command: v_prev − a_max·dt ≤ v ≤ v_prev + a_max·dt, rad/s
 (a_max in rad/s² | m/s²). The stack passes its own last command as ``v_prev``
 (zero, at rest, before the first step). A box that excludes v = 0 is still a box:
-with other limits the stack intersects them (see ``combined_bounds``).
+with other limits the stack intersects them (see ``combined_bounds``: where boxes do
+not overlap the earlier limit wins; ``JointLimits(a_max=)`` never conflicts with this).
 """
 
 from __future__ import annotations

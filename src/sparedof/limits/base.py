@@ -83,8 +83,9 @@ def combined_bounds(
 ) -> Bounds | None:
     """The intersection of the limits' boxes, rad/s; None without limits.
 
-    Conflicting boxes (lb > ub after intersecting) keep lb = ub = the smaller upper
-    bound, so the result is always feasible. One limit returns its own arrays.
+    Where two boxes do not overlap, the earlier limit in the list wins: the joint's
+    interval becomes the point of the earlier box nearest to the later one (put the
+    position limits first). One limit returns its own arrays.
     """
     if not limits:
         return None
@@ -94,7 +95,10 @@ def combined_bounds(
     lb, ub = lb.copy(), ub.copy()
     for lim in limits[1:]:
         lo, hi = lim.bounds(q, dt, v_prev)
+        below, above = hi < lb, lo > ub  # the later box entirely below / above
         np.maximum(lb, lo, out=lb)
         np.minimum(ub, hi, out=ub)
-    np.minimum(lb, ub, out=lb)  # conflicting limit sets: keep the problem feasible
+        if below.any() or above.any():
+            ub[below] = lb[below]  # lb is still the earlier box's lower end there
+            lb[above] = ub[above]  # and ub its upper end
     return lb, ub
