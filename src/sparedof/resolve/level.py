@@ -72,6 +72,8 @@ class Level:
         self.selection: tuple[int, ...] | None = sel
         self.selection_index = None if sel is None else np.array(sel, dtype=np.intp)
         self.selection_is_range = sel is not None and sel == tuple(range(len(sel)))
+        # tasks that may say they constrain nothing now (a JointGuard holding no joint)
+        self._may_idle = all(hasattr(t, "idle") for t in tasks)
 
     def assemble(
         self, state: State, tol: Tolerances | None = None
@@ -134,9 +136,10 @@ class Level:
         return Jb, rb, nulls or None
 
     def idle(self, state: State) -> bool:
-        """True when the level has nothing to do at ``state`` (an empty task) and leaves
-        the free space as it is. Plain levels never are; see ``AvoidanceLevel``."""
-        return False
+        """True when the level has nothing to do at ``state`` and leaves the free space
+        as it is: every task has an ``idle`` attribute and it is true (a guard holding no
+        joint); see also ``AvoidanceLevel``. pinv then skips the level."""
+        return self._may_idle and all(t.idle for t in self.tasks)  # type: ignore[attr-defined]
 
     def __repr__(self) -> str:
         return f"Level({[t.name for t in self.tasks]}, weights={list(self.weights)})"

@@ -82,7 +82,7 @@ class PinvResolution:
                 continue
             if level.idle(state):  # an empty task: leaves Z as it is
                 F = np.eye(n) if Z is None else Z
-                report.append(LevelReport(level.name, 0, np.zeros(0), F, v, False))
+                report.append(LevelReport(level.name, 0, NO_SV, F, v, False, "none"))
                 continue
             if r_free == 1 and Z is not None:
                 v, Z, s_k = self._column_step(level, state, Z, v, box, report)

@@ -113,6 +113,8 @@ class Stack:
             if avoid is not None:
                 at = len(self.levels) if self.avoidance_level is None else self.avoidance_level
                 self._resolve_levels.insert(at, avoid)
+        # tasks that read the stack's command (a JointGuard)
+        self._command_readers = [t for t in self.tasks if callable(getattr(t, "commanded", None))]
         self.report: list[LevelReport] = []
         self.saturation = 1.0
         self._last: tuple[float, bytes] | None = None
@@ -194,6 +196,8 @@ class Stack:
                 "error or Jacobian"
             )
         self._v_prev = v
+        for reader in self._command_readers:
+            reader.commanded(v)  # type: ignore[attr-defined]
         return v
 
     def build_qp(self, state: State, dt: float, level: int = 0) -> Any:
