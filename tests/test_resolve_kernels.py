@@ -20,6 +20,8 @@ def test_kernel_is_the_reference(rng: np.random.Generator, m: int, n: int) -> No
     for rank in range(min(m, n) + 1):
         fast = damped_solve(U, s, Vt, rank, b, 0.1)
         ref = damped_solve_reference(U, s, Vt, rank, b, 0.1)
+        if n > 1:  # the same operations, in the same order: the same bits
+            np.testing.assert_array_equal(fast, ref)
         np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(ref, exact, rtol=1e-9, atol=1e-12)
 

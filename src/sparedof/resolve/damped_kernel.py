@@ -26,10 +26,16 @@ _PY_MAX = 16  # up to this many singular values, the factors are computed on pla
 def damped_solve_reference(
     U: np.ndarray, s: np.ndarray, Vt: np.ndarray, rank: int, b: np.ndarray, damping: float
 ) -> np.ndarray:
-    """w = A⁺_λ b from A's SVD, truncated to ``rank`` (λ in task units per rad)."""
+    """w = A⁺_λ b from A's SVD, truncated to ``rank`` (λ in task units per rad).
+
+    Vᵀ-side and Uᵀ-side products in the same order as the tuned kernel (bᵀU, then
+    times Vt), so both give the same bits and a whole closed-loop run is identical
+    on either (the estimator learns from the motion: rounding would compound).
+    """
     sr = s[:rank]
-    f = sr / (sr * sr + damping * damping)
-    out: np.ndarray = Vt[:rank].T @ (f * (U[:, :rank].T @ b))
+    coef = b.dot(U[:, :rank])  # (Uᵀ b)ᵀ
+    coef = coef * (sr / (sr * sr + damping * damping))
+    out: np.ndarray = coef.dot(Vt[:rank])
     return out
 
 
