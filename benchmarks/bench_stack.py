@@ -16,6 +16,9 @@ Groups:
   12 features, UD estimator) + Posture (7) + JointLimits; the full simulated step,
   whose servo reads the simulated cameras (Pinocchio forward kinematics and the
   projection) inside the timed step.
+- **Panda, hand out of reach, limits bind**: the model stack with the hand's pose
+  target 0.58 m away (joint 4 started 0.05 rad inside its upper limit, issue 13's
+  case): the limits bind at every step, pinv saturates in the null space (SNS).
 - **Panda, 3 levels, adaptive, controller step (sensor replayed)**: the same stacks,
   timed as a controller on a real robot runs: the camera reading is not the
   controller's cost. Each closed-loop run is recorded first (encoders and the
@@ -51,7 +54,7 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Bench, interleaved
+from benchmarks.harness import Bench, interleaved, quick
 from sparedof.resolve import Stack
 from sparedof.tasks import AdaptiveVisualServo, FrameTask, JointLimits, Posture, State
 
@@ -81,10 +84,47 @@ def _quartiles(samples: list[float]) -> tuple[float, float, float]:
 
 
 def _interleaved(fns: dict[str, Callable[[], object]], rounds: int = 31) -> dict[str, list[float]]:
-    """Time per call of each function, measured in alternating rounds (same load for all)."""
-    out = interleaved(fns, rounds=rounds, warmup=20)  # warm-up: imports, first setups
+    """Time per call of each function, measured in alternating rounds (same load for all).
+
+    With ``SPAREDOF_BENCH_CPU=1`` the rounds are timed in this process's CPU time
+    (``time.process_time``) instead of wall-clock time: on a shared machine other
+    processes' load then counts for nothing (cache contention still does).
+    """
+    if os.environ.get("SPAREDOF_BENCH_CPU") == "1":
+        out = _cpu_rounds(fns, rounds)
+    else:
+        out = interleaved(fns, rounds=rounds, warmup=20)  # warm-up: imports, first setups
     for label, times in out.items():
         print(f"[stack] {label}: {statistics.median(times) * 1e6:.1f} µs", flush=True)
+    return out
+
+
+def _cpu_rounds(
+    fns: dict[str, Callable[[], object]], rounds: int, batch_s: float = 0.02
+) -> dict[str, list[float]]:
+    """As ``harness.interleaved``, in process CPU time: s per call, one list per case
+    (a quick run: 3 rounds of small batches)."""
+    if quick():
+        rounds, batch_s = min(rounds, 3), min(batch_s, 0.002)
+    numbers = {}
+    for label, fn in fns.items():
+        for _ in range(20):  # warm-up: imports, first setups
+            fn()
+        t0 = time.process_time()
+        for _ in range(20):
+            fn()
+        numbers[label] = max(1, int(batch_s / max((time.process_time() - t0) / 20, 1e-7)))
+    out: dict[str, list[float]] = {label: [] for label in fns}
+    gc.disable()
+    try:
+        for _ in range(rounds):
+            for label, fn in fns.items():
+                t0 = time.process_time()
+                for _ in range(numbers[label]):
+                    fn()
+                out[label].append((time.process_time() - t0) / numbers[label])
+    finally:
+        gc.enable()
     return out
 
 
@@ -129,6 +169,19 @@ def panda_model_stack(setup: dict[str, Any], solver: str, **kw: Any) -> Stack:
     frame = FrameTask(robot, "panda_hand", setup["pose"], gain=10.0, mode="pose")
     posture = Posture(robot, setup["q0"], gain=1.0)
     return Stack([frame, posture], limits=JointLimits(robot), solver=solver, **kw)
+
+
+def panda_far_stack(setup: dict[str, Any], solver: str, **kw: Any) -> tuple[Stack, np.ndarray]:
+    """The model stack with the hand's pose target out of reach: the limits bind."""
+    robot = setup["robot"]
+    q0 = 0.5 * (robot.q_min + robot.q_max)
+    q0[3] = robot.q_max[3] - 0.05
+    target = np.array(robot.frame_placement(q0, "panda_hand").homogeneous)
+    target[:3, 3] += [0.3, -0.4, 0.3]
+    frame = FrameTask(robot, "panda_hand", target, gain=10.0, mode="pose")
+    posture = Posture(robot, q0, gain=1.0)
+    stack = Stack([frame, posture], limits=JointLimits(robot), solver=solver, **kw)
+    return stack, q0
 
 
 def panda_adaptive_parts(setup: dict[str, Any]) -> dict[str, Any]:
@@ -177,7 +230,7 @@ def panda_adaptive_stack(
 
 
 def panda_replay(
-    setup: dict[str, Any], solver: str, steps: int = REPLAY_STEPS, **kw: Any
+    setup: dict[str, Any], solver: str, steps: int | None = None, **kw: Any
 ) -> Callable[[], object]:
     """The controller step alone: the closed-loop run's encoders and camera measurements
     are recorded first, then fed back through a plain measurement function.
@@ -187,6 +240,8 @@ def panda_replay(
     checked on the first 300 steps. At the end of the recording the replay starts
     over with a fresh stack.
     """
+    if steps is None:
+        steps = 300 if quick() else REPLAY_STEPS
     features = panda_adaptive_parts(setup)["features"]
     sim = panda_adaptive_stack(setup, solver, **kw)
     Q, X, V = [], [], []
@@ -255,11 +310,14 @@ def pink_step(setup: dict[str, Any], qp_solver: str) -> Callable[[], object]:
 def main() -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     notes = __doc__.split("Groups:", 1)[1] if __doc__ else ""
+    cpu = os.environ.get("SPAREDOF_BENCH_CPU") == "1"
     notes += (
-        f"\nLoad average (1 min) at the start: {load:.2f} on {os.cpu_count()} cores. The Panda "
-        "rows are measured in 31 interleaved rounds (every row, then again), and the notes "
-        "give the median of the per-round ratios to pink, which the machine's load cancels."
-        "\nTargets (issue 4): Panda pinv at least 2× faster than pink+daqp (ratio ≤ 0.5), "
+        f"\nLoad average (1 min) at the start: {load:.2f} on {os.cpu_count()} cores. Every "
+        "group is measured in 31 interleaved rounds (every row, then again), and the notes "
+        "give the median of the per-round ratios to the group's first row, which the "
+        "machine's load cancels"
+        + (", timed in process CPU time (SPAREDOF_BENCH_CPU=1)." if cpu else ".")
+        + "\nTargets (issue 4): Panda pinv at least 2× faster than pink+daqp (ratio ≤ 0.5), "
         "for the controller step (the sensor replayed); qp with OSQP no slower than "
         "pink+OSQP (note ≤ 1)."
         "\n\nBefore the control-step work (resolve/, tasks/, features, camera, robot as of "
@@ -289,6 +347,26 @@ def main() -> None:
         "result is exact to ~1e-12 never lets it through, so the SVD stays. The rest "
         "of the step is the estimator update and the target (not resolve/ or tasks/). "
         "The 0.5× target is not reached without changing results."
+        "\n\nIssues 10 and 13 (branch resolve): the old tree (commit b8ba864) loaded as a "
+        "renamed package beside the new one in one process, every row of both in 31–41 "
+        "interleaved rounds timed in process CPU time (the machine ran 8 helpers, load "
+        "10–17 on 2 cores, so wall-clock medians meant little), median of the per-round "
+        "ratios to pink+daqp, old → new. After the refactor (pinv and qp behind one "
+        "interface, public LAPACK through scipy.linalg.lapack, limits as a contract), "
+        "before hard limits: model pinv 0.466 → 0.488, model qp osqp 0.983 → 0.991, model "
+        "qp daqp forced 1.580 → 1.554, adaptive pinv 0.868 → 0.874, adaptive qp osqp "
+        "1.214 → 1.227, controller pinv 0.704 → 0.725, controller qp osqp 1.028 → 1.091, "
+        "paper pinv 0.422 → 0.444, paper qp 0.522 → 0.524 (new/old paired 0.98–1.06). "
+        "With hard limits in pinv (saturation in the null space; no saturation needed in "
+        "these runs, so the cost is the box: the limits' bounds, ~3.5 µs, and the "
+        "membership test, ~1 µs; 27 → 35 µs for the model stack's resolution at a fixed "
+        "state), final run (41 rounds): model pinv 0.446 → 0.567 (new/old 1.28), adaptive "
+        "pinv 0.866 → 1.021 (1.19), controller pinv 0.703 → 0.837 (1.22); model qp osqp "
+        "0.951 → 1.020 (1.10), model qp daqp forced 1.706 → 1.802 (1.05), adaptive qp osqp "
+        "1.234 → 1.492 (1.09), controller qp osqp 1.063 → 1.204 (1.11); paper rig (no "
+        "limits) pinv 1.05, qp 1.04. The full simulated adaptive pinv step is no longer "
+        "ahead of pink+daqp under this load (the old tree: 0.87×); the model step and the "
+        "controller step are."
     )
     bench = Bench(
         "stack", "One control step of a priority stack (pinv, qp) and pink's solve_ik", notes
@@ -296,7 +374,7 @@ def main() -> None:
     # ---------------------------------------------------------- paper rig
     g = "paper rig, 2 levels (adaptive servo + posture)"
     stack, q0 = paper_stack("pinv")
-    bench.time("pinv", _loop(stack, q0, 0.033), group=g, baseline=True)
+    paper_fns: dict[str, Callable[[], object]] = {"pinv": _loop(stack, q0, 0.033)}
     for label, kw in [
         ("qp osqp ws shortcut", {"qp_solver": "osqp"}),
         ("qp osqp ws forced", {"qp_solver": "osqp", "qp_shortcut": False}),
@@ -309,7 +387,8 @@ def main() -> None:
         ("qp proxqp forced", {"qp_solver": "proxqp", "qp_shortcut": False}),
     ]:
         stack, q0 = paper_stack("qp", **kw)
-        bench.time(label, _loop(stack, q0, 0.033), group=g)
+        paper_fns[label] = _loop(stack, q0, 0.033)
+    _add_paired(bench, g, _interleaved(paper_fns), "pinv")
 
     # ---------------------------------------------------------- Panda
     setup = panda_setup()
@@ -346,8 +425,33 @@ def main() -> None:
             r_o = statistics.median(t / b for t, b in zip(times, ref["osqp"], strict=True))
             note = "" if i == 0 else f"paired: {r_d:.2f}× pink+daqp, {r_o:.2f}× pink+osqp"
             bench.add(label, med, q1, q3, group=g, baseline=i == 0, note=note)
+    _limits_bind(bench, setup)
     _breakdown(bench, setup)
     bench.write()
+
+
+def _limits_bind(bench: Bench, setup: dict[str, Any]) -> None:
+    """The hand out of reach: the limits bind at every step (pinv's SNS, qp's solver)."""
+    g = "Panda, hand out of reach, limits bind"
+    fns: dict[str, Callable[[], object]] = {}
+    for label, solver, kw in (
+        ("pinv", "pinv", {}),
+        ("qp osqp ws shortcut", "qp", {"qp_solver": "osqp"}),
+        ("qp daqp shortcut", "qp", {"qp_solver": "daqp"}),
+    ):
+        stack, q0 = panda_far_stack(setup, solver, **kw)
+        fns[label] = _loop(stack, q0)
+    _add_paired(bench, g, _interleaved(fns), "pinv")
+
+
+def _add_paired(bench: Bench, group: str, samples: dict[str, list[float]], ref: str) -> None:
+    """One row per case, the first the baseline; notes: the median per-round ratio."""
+    base = samples[next(iter(samples))]
+    for i, (label, times) in enumerate(samples.items()):
+        med, q1, q3 = _quartiles(times)
+        r = statistics.median(t / b for t, b in zip(times, base, strict=True))
+        note = "" if i == 0 else f"paired: {r:.2f}× {ref}"
+        bench.add(label, med, q1, q3, group=group, baseline=i == 0, note=note)
 
 
 def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
@@ -358,6 +462,8 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
     projection), and the servo gets that reading through a plain measurement
     function; the estimator's ``update`` is wrapped by a timer (~0.1 µs of overhead).
     """
+    if quick():
+        steps = 300
     features = panda_adaptive_parts(setup)["features"]
     box: dict[str, Any] = {}
     stack = panda_adaptive_stack(setup, "pinv", sensor=lambda s: box["x"])
@@ -373,8 +479,8 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
         return bool(out)
 
     est.update = timed_update
-    # the servo level's SVD, timed inside the resolution (the stack module's own name)
-    import sparedof.resolve.stack as stack_mod
+    # the servo level's SVD, timed inside the resolution (the level maths' own name)
+    import sparedof.resolve.level_maths as stack_mod
 
     svd_thin = stack_mod.svd_thin
     svd_spent = [0.0]
@@ -409,7 +515,7 @@ def _breakdown(bench: Bench, setup: dict[str, Any], steps: int = 3000) -> None:
             spent[0] = svd_spent[0] = 0.0
             stack.observe(state)  # the servo reads box["x"], then updates its estimator
             t3 = time.perf_counter()
-            v = stack._solve_pinv(state)
+            v = stack.solve(state, DT)  # observed already: the resolution alone
             t4 = time.perf_counter()
             sens, targ, upd, res = t1 - t0, t2 - t1, spent[0], t4 - t3
             book = (t3 - t2) - targ - upd

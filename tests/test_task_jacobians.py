@@ -131,6 +131,7 @@ def _switchable(r: Robots) -> tuple[Task, np.ndarray]:
 
 def _limit_avoidance(r: Robots) -> tuple[Task, np.ndarray]:
     from sparedof.tasks import JointLimits
+    from sparedof.tasks.joint_limits import LimitAvoidance
 
     limits = JointLimits(r.panda)
     # joint 1 past its critical boundary (activation 1), joint 4 in its safe zone: the
@@ -138,7 +139,7 @@ def _limit_avoidance(r: Robots) -> tuple[Task, np.ndarray]:
     # weight and drops its derivative, by design)
     q = r.panda_q.copy()
     q[0] = r.panda.q_max[0] - 0.01
-    return limits.avoidance, q
+    return LimitAvoidance(limits), q
 
 
 def _joint_guard(r: Robots) -> tuple[Task, np.ndarray]:
@@ -163,7 +164,7 @@ FACTORIES: dict[str, Case] = {
     "Probe": Case(_probe, kind="velocity"),
     "AlternatingDither": Case(_dither),
     "Switchable": Case(_switchable),
-    "LimitAvoidance": Case(_limit_avoidance, readonly_owner="resolve"),
+    "LimitAvoidance": Case(_limit_avoidance),
     "JointGuard": Case(_joint_guard, kind="velocity"),
 }
 

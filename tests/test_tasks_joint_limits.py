@@ -7,6 +7,7 @@ import pytest
 
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.tasks import JointLimits, State
+from sparedof.tasks.joint_limits import LimitAvoidance
 
 
 def test_bounds_inside_the_limits():
@@ -35,12 +36,12 @@ def test_robot_limits_and_continuous_joints(panda):
     free = JointLimits(q_min=[-np.inf], q_max=[np.inf], v_max=[3.0])
     lb, ub = free.bounds(np.array([100.0]), 0.01)
     np.testing.assert_allclose([lb[0], ub[0]], [-3.0, 3.0])
-    assert free.avoidance.activation(np.array([1e6]))[0] == 0.0
+    assert LimitAvoidance(free).activation(np.array([1e6]))[0] == 0.0
 
 
 def test_avoidance_task_pulls_back_to_the_safe_zone():
     lim = JointLimits(q_min=[-1.0, -1.0], q_max=[1.0, 1.0], v_max=[1.0, 1.0])
-    task = lim.avoidance
+    task = LimitAvoidance(lim)
     state = State(0.0, np.array([0.95, 0.0]))  # joint 0 past the critical boundary
     e, J = task.error(state), task.jacobian(state)
     assert e[0] == pytest.approx(0.8 - 0.95) and e[1] == 0.0
@@ -59,3 +60,38 @@ def test_bad_limits():
     lim = JointLimits(q_min=[0.0], q_max=[1.0], v_max=[1.0])
     with pytest.raises(ShapeError):
         lim.bounds(np.zeros(2), 0.01)
+
+
+def test_braking_bounds_stay_compatible_with_the_acceleration_limit():
+    """With a_max, from any command inside the box, slowing down by a_max·dt is inside
+    the next box: the position and acceleration boxes never conflict."""
+    from sparedof.limits import AccelerationLimit, combined_bounds
+
+    a_max, dt = np.array([5.0, 50.0]), 0.01
+    lim = JointLimits(q_min=[-1.0, -1.0], q_max=[1.0, 1.0], v_max=[2.0, 2.0], a_max=a_max)
+    acc = AccelerationLimit(a_max=a_max)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        q, v = rng.uniform(-1.0, 1.0, 2), np.zeros(2)
+        for _ in range(100):  # drive each joint at the top of its box, towards its limit
+            lb, ub = combined_bounds([lim, acc], q, dt, v)
+            assert np.all(lb <= ub)
+            lb0, ub0 = lim.bounds(q, dt)
+            lba, uba = acc.bounds(q, dt, v)
+            assert np.all(np.maximum(lb0, lba) <= np.minimum(ub0, uba) + 1e-12)  # no conflict
+            v = ub.copy()
+            q = q + dt * v
+            assert lim.violation(q) <= 1e-12
+    # for small distances the braking bound is the gain-scaled one
+    near = JointLimits(q_min=[-1.0], q_max=[1.0], v_max=[10.0], a_max=[1e6])
+    plain = JointLimits(q_min=[-1.0], q_max=[1.0], v_max=[10.0])
+    q = np.array([1.0 - 1e-4])
+    np.testing.assert_allclose(near.bounds(q, dt)[1], plain.bounds(q, dt)[1], rtol=1e-3)
+
+
+def test_braking_bounds_outside_force_the_way_back_from_rest():
+    lim = JointLimits(q_min=[-1.0], q_max=[1.0], v_max=[2.0], a_max=[10.0], recovery=0.5)
+    lb, ub = lim.bounds(np.array([1.3]), 0.01)
+    assert lb[0] == -2.0 and -0.1 <= ub[0] < 0.0  # back, at a speed reachable from rest
+    with pytest.raises(ConfigurationError, match="a_max"):
+        JointLimits(q_min=[-1.0], q_max=[1.0], v_max=[2.0], a_max=[0.0])
