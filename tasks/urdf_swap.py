@@ -28,7 +28,8 @@ fixed joints between them, locked joints removed):
 ``sensor=image`` measures the tool point through rendered frames (the robot's links
 drawn as occluders) and a blob tracker; ``outliers``, ``outlier_px``, ``missing`` and
 ``occlude`` inject tracker faults (``sparedof.faults``; the point is named after the
-tool frame). ``feedforward`` feeds the target's image velocity forward (default on).
+tool frame). ``feedforward`` feeds the target's image velocity forward (default off here, see
+docs/notes/trackers.md: on chain7 it stops the certified detection).
 
 ``--json`` gives, under ``redundancy``: ``count`` (directions found),
 ``true_count`` (from Pinocchio: n − 3 for a spatial arm away from singularities) and
@@ -73,7 +74,8 @@ PARAMETERS: dict[str, Any] = {
     "noise_px": Param(0.0, "px", "camera noise, standard deviation", low=0.0),
     "quantize_px": Param(0.0, "px", "pixel grid of the camera (0: none)", low=0.0),
     "seed": Param(0, "", "seed of the camera noise"),
-    "feedforward": Param(True, "", "feed the target's image velocity forward"),
+    # off here: with it on, the certified detection finds nothing on chain7 (open issue)
+    "feedforward": Param(False, "", "feed the target's image velocity forward"),
     "outlier_gate": Param(True, "", "reject feature points the prediction cannot explain"),
     **SENSOR_PARAMETERS,
     **FAULT_PARAMETERS,
