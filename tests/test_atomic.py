@@ -115,8 +115,13 @@ def test_output_file_checks(tmp_path: Path) -> None:
     assert not (tmp_path / "a").exists()
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into any folder")
 def test_unwritable_folder(tmp_path: Path) -> None:
+    if os.geteuid() == 0:  # root writes into any chmod-ed folder, but not into sysfs
+        with pytest.raises(OutputError, match="/sys"):
+            atomic.check_output_dir("/sys")
+        with pytest.raises(OutputError, match="ermission"):
+            atomic.write_text(Path("/sys") / "sparedof-probe", "")
+        return
     locked = tmp_path / "locked"
     locked.mkdir()
     locked.chmod(0o500)
