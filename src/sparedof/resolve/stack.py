@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -63,7 +63,7 @@ class Stack:
         self,
         levels: Sequence[Task | Level],
         limits: Limit | Sequence[Limit] | None = None,
-        solver: str = "pinv",
+        solver: Literal["pinv", "qp"] = "pinv",
         qp_solver: str = "osqp",
         *,
         rtol: float = 1e-6,
