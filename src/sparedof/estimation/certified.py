@@ -33,11 +33,11 @@ window. :attr:`status` says why nothing (more) is spared.
 from __future__ import annotations
 
 import copy
-import math
 from typing import Any
 
 import numpy as np
 
+from sparedof.checks import positive
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.estimation.covariance import CovarianceKind
 from sparedof.estimation.detectors import DetectionEvent
@@ -57,16 +57,6 @@ RESOLUTION = 0.02
 TILT = 0.07
 #: Default keep_tilt: a latched span must stay within asin(0.15) ≈ 8.6° (wrong is 10°).
 KEEP_TILT = 0.15
-
-
-def _check_positive(name: str, value: Any, integer: bool = False) -> Any:
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    if ok and integer:
-        ok = float(value) == int(value)
-    if not ok or not (math.isfinite(value) and value > 0):
-        kind = "a positive integer" if integer else "a finite number > 0"
-        raise ConfigurationError(f"{name} must be {kind}, got {value!r}")
-    return int(value) if integer else float(value)
 
 
 def _closest(T: np.ndarray, N: np.ndarray) -> np.ndarray:
@@ -160,24 +150,24 @@ class CertifiedEstimator:
             noise_px=noise_px,
         )
         self._m, self._n = m, n
-        width = max(256, 16 * n) if window is None else _check_positive("window", window, True)
+        width = max(256, 16 * n) if window is None else positive("window", window, integer=True)
         if width < 6 * n + 8:
             raise ConfigurationError(f"window must be >= 6 n + 8 = {6 * n + 8} pairs, got {width}")
         self.window = width
-        self.refresh = _check_positive("refresh", refresh, True)
-        self.resolution = _check_positive("resolution", resolution)
-        self.tilt = _check_positive("tilt", tilt)
-        self.keep_tilt = _check_positive("keep_tilt", keep_tilt)
+        self.refresh = positive("refresh", refresh, integer=True)
+        self.resolution = positive("resolution", resolution)
+        self.tilt = positive("tilt", tilt)
+        self.keep_tilt = positive("keep_tilt", keep_tilt)
         if not (self.resolution < 1.0 and self.tilt < 1.0):
             raise ConfigurationError(f"resolution and tilt must be < 1, got {resolution}, {tilt}")
-        self.confidence = _check_positive("confidence", confidence)
-        self.confirm = _check_positive("confirm", confirm, True)
-        self.grow_confirm = _check_positive("grow_confirm", grow_confirm, True)
-        self.stale = _check_positive("stale", stale)
-        self.stale_along = _check_positive("stale_along", stale_along)
-        self.budget = _check_positive("budget", budget)
-        self.amplitude = _check_positive("amplitude", amplitude)
-        self.min_fraction = _check_positive("min_fraction", min_fraction)
+        self.confidence = positive("confidence", confidence)
+        self.confirm = positive("confirm", confirm, integer=True)
+        self.grow_confirm = positive("grow_confirm", grow_confirm, integer=True)
+        self.stale = positive("stale", stale)
+        self.stale_along = positive("stale_along", stale_along)
+        self.budget = positive("budget", budget)
+        self.amplitude = positive("amplitude", amplitude)
+        self.min_fraction = positive("min_fraction", min_fraction)
         shortest = max(6 * n + 8, 32)
         self._lengths = sorted({max(shortest, width >> s) for s in range(4)})
         self._H = np.zeros((width, n))

@@ -7,9 +7,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from sparedof.checks import positive
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.subspace import null_space
-from sparedof.tasks.base import State, Task, check_positive
+from sparedof.tasks.base import State, Task
 
 
 class Tolerances(NamedTuple):
@@ -54,7 +55,7 @@ class Level:
         if weights is None:
             w = [t.weight for t in tasks]
         else:
-            w = [check_positive("Level: weight", x) for x in weights]
+            w = [float(positive("Level: weight", x)) for x in weights]
             if len(w) != len(tasks):
                 raise ConfigurationError(
                     f"Level: {len(tasks)} tasks but {len(w)} weights; give one weight per task"

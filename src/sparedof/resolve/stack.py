@@ -14,6 +14,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from sparedof.checks import non_negative, positive
 from sparedof.errors import ConfigurationError, NonFiniteError, ShapeError, SolverNotFound
 from sparedof.limits import Limit, as_limits, combined_bounds
 from sparedof.resolve.avoidance import build_avoidance_level
@@ -21,7 +22,7 @@ from sparedof.resolve.level import Level, LevelReport, Tolerances
 from sparedof.resolve.pinv import PinvResolution
 from sparedof.resolve.qp import QPResolution, build_qp
 from sparedof.resolve.resolution import Resolver
-from sparedof.tasks.base import State, Task, check_positive
+from sparedof.tasks.base import State, Task
 
 SOLVERS = ("pinv", "qp")
 
@@ -80,8 +81,8 @@ class Stack:
         self.limits: list[Limit] = as_limits(limits)
         self.solver = solver
         self.qp_solver = qp_solver
-        self.rtol = check_positive("rtol", rtol, allow_zero=True)
-        self.atol = check_positive("atol", atol, allow_zero=True)
+        self.rtol = non_negative("rtol", rtol)
+        self.atol = non_negative("atol", atol)
         self.osqp_workspace = bool(osqp_workspace)
         self.qp_shortcut = bool(qp_shortcut)
         if avoidance_level is not None and not 0 <= avoidance_level <= len(self.levels):
@@ -89,7 +90,7 @@ class Stack:
                 f"avoidance_level must be in 0..{len(self.levels)} or None, got {avoidance_level}"
             )
         self.avoidance_level = avoidance_level
-        ang = check_positive("intersect_deg", intersect_deg)
+        ang = float(positive("intersect_deg", intersect_deg))
         if ang >= 90.0:
             raise ConfigurationError(f"intersect_deg must be in (0, 90), got {intersect_deg}")
         self.intersect_deg = ang
@@ -176,7 +177,7 @@ class Stack:
             NonFiniteError: a task gave a non-finite error or Jacobian (named).
         """
         if not (isinstance(dt, float) and 0.0 < dt < math.inf):
-            dt = check_positive("dt", dt)
+            dt = float(positive("dt", dt))
         if state.t < self._t_prev:  # time went back: a new run, starting at rest
             self._v_prev = None
         self._t_prev = state.t
@@ -211,7 +212,7 @@ class Stack:
         """
         if not isinstance(self._resolver, QPResolution):
             raise ConfigurationError("build_qp needs a Stack(solver='qp')")
-        dt = check_positive("dt", dt)
+        dt = float(positive("dt", dt))
         if not 0 <= level < len(self.levels):
             raise ConfigurationError(f"level must be in 0..{len(self.levels) - 1}, got {level}")
         self.observe(state)

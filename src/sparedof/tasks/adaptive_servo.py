@@ -35,12 +35,12 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.checks import readonly
+from sparedof.checks import as_vector, readonly
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.estimation.robust import OutlierGate
 from sparedof.log import Detection
 from sparedof.measurement import as_measurement
-from sparedof.tasks.base import State, Task, as_vector
+from sparedof.tasks.base import State, Task
 from sparedof.tasks.excitation import Excitation
 
 Sensor = Callable[[State], Any]
@@ -139,7 +139,7 @@ class AdaptiveVisualServo(Task):
         else:
             x_d = np.asarray(target, dtype=float)
             if estimator is not None:
-                x_d = as_vector(f"{name}: target", target, self.m)
+                x_d = np.array(as_vector(f"{name}: target", target, self.m))
             self._target = lambda t: x_d
         self._sensor = sensor
         # public, so the simulator finds the features and world target (playback, truth)

@@ -42,23 +42,6 @@ class State:
     q: np.ndarray
 
 
-def check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
-    """Deprecated alias of :func:`sparedof.checks.positive` (``non_negative`` if ``allow_zero``).
-
-    Kept for task modules that still import it from here; new code imports
-    ``sparedof.checks``.
-    """
-    return non_negative(name, value) if allow_zero else float(positive(name, value))
-
-
-def as_vector(name: str, value: Any, n: int | None = None) -> np.ndarray:
-    """Deprecated: a fresh copy of :func:`sparedof.checks.as_vector`."""
-    return np.array(checks.as_vector(name, value, n))
-
-
-read_only = readonly  # deprecated alias of sparedof.checks.readonly
-
-
 class Task:
     """Base class of every task.
 
