@@ -11,7 +11,12 @@ import pytest
 
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.estimation import CertifiedEstimator
-from sparedof.estimation.evidence import certify, fit_window, information_needed
+from sparedof.estimation.evidence import (
+    certify,
+    fit_window,
+    information_needed,
+    null_bound_constant,
+)
 from sparedof.subspace import largest_angle_deg, null_space
 from sparedof.tasks import AdaptiveVisualServo
 from sparedof.tasks.base import State
@@ -92,7 +97,7 @@ def test_unexcited_direction_is_unknown_not_redundant() -> None:
 
 def test_information_law() -> None:
     assert information_needed(0.3, 4.0, 8, 1, 3.0) == pytest.approx(
-        ((np.sqrt(8) + 1 + 3) * 0.3 / 4.0) ** 2
+        (null_bound_constant(8, 1, 3.0) * 0.3 / 4.0) ** 2
     )
     # (σ/τ)²: twice the noise needs four times the excitation
     a = information_needed(0.1, 4.0, 8, 1, 3.0)

@@ -48,15 +48,17 @@ from sparedof.estimation.evidence import (
     WindowFit,
     certify,
     fit_window,
+    null_bound_constant,
 )
+from sparedof.estimation.noncentral import norm_upper_bound
 
 #: Default resolution: a direction is spared only if it is shown to move the task by
 #: less than this fraction of σ₁ (a real direction at 0.02 σ₁ or more is kept).
 RESOLUTION = 0.02
 #: Default tilt: the spared span within asin(0.07) ≈ 4° of the truth (towards σ_r).
 TILT = 0.07
-#: Default keep_tilt: a latched span must stay within asin(0.15) ≈ 8.6° (wrong is 10°).
-KEEP_TILT = 0.15
+#: Default keep_tilt: a latched span must stay within asin(0.087) ≈ 5° (right is ≤ 5°).
+KEEP_TILT = 0.087
 
 
 def _closest(T: np.ndarray, N: np.ndarray) -> np.ndarray:
@@ -126,7 +128,7 @@ class CertifiedEstimator:
         stale: float = 0.15,
         stale_along: float = 0.05,
         budget: float = 0.3,
-        amplitude: float = 0.01,
+        amplitude: float = 0.03,
         min_fraction: float = 0.1,
         identify: bool | None = None,
         maintain: bool = True,
@@ -182,6 +184,9 @@ class CertifiedEstimator:
         self._pending = 0
         self._moved = 0.0
         self._drift_q = np.zeros(self._n)
+        self._fresh = True
+        self._margin = 1.0
+        self._excursion = 0.0
         self._Jc: np.ndarray | None = None
         self._svc: np.ndarray | None = None
         self.maintain = bool(maintain)
@@ -271,7 +276,7 @@ class CertifiedEstimator:
             self._detect(*best)
         else:
             self._latched(best[0], best[1], fits, kw)
-        self._plan(fits[-1], kw)
+        self._plan(fits, kw)
 
     def _certified(
         self, fits: list[WindowFit], j: int, kw: dict[str, float], near: np.ndarray | None = None
@@ -280,14 +285,14 @@ class CertifiedEstimator:
 
         A fit proposes its j trailing directions (with ``near``: the extrapolated
         ones of a drifting fit, closest to ``near``) and certifies them; a second fit
-        with a different bias must certify the same directions when detecting, or
-        when the plant has moved along the latched directions since the last renewal
-        (a lower task turning the null space; for a drifting fit
-        the next longer drifting one, or for the longest the constant fit of its
-        window; for a constant fit the constant fit of the next length, or the
-        previous one for the longest): a plant that changes faster
-        than the windows follow fools one model, not two. The constant fit proposes
-        only when its drifting twin saw no significant change.
+        with a different bias must certify the same directions, to detect and to
+        renew alike (for a drifting fit the next longer drifting one, or for the
+        longest the constant fit of its window; for a constant fit the constant fit
+        of the next length, or the previous one for the longest): a plant that
+        changes faster than the windows follow fools one model, not two (a single
+        renewing fit let the paper arm's spared span drift 5–9° off). The constant
+        fit proposes only when its drifting twin saw no significant change. Sets
+        ``_margin``, 1 − upper / threshold of the weaker of the two.
         """
         n = self._n
         drift = fits[0::2]
@@ -302,11 +307,12 @@ class CertifiedEstimator:
                 T = f.V[:, n - j :] if near is None or f is fc else _ahead(f, self.refresh, j)
                 if near is not None:
                     T = _closest(T, near)
-                if not _verdict(f, j, directions=T, rule=kw).certified:
+                first = _verdict(f, j, directions=T, rule=kw)
+                if not first.certified:
                     continue
-                if (near is not None and not self._along_N()) or _verdict(
-                    other, j, directions=T, rule=kw
-                ).certified:
+                second = _verdict(other, j, directions=T, rule=kw)
+                if second.certified:
+                    self._margin = 1.0 - max(first.upper, second.upper) / first.threshold
                     return T
         return None
 
@@ -348,31 +354,35 @@ class CertifiedEstimator:
             self._renewed()
             self._set_N(T, None)
             return
+        self._fresh = False  # the spared span is held still until it is renewed
+
         # no pair of fits renews the statement: release on evidence that the spared
         # span moves the task (a drifting fit's lower bound of ‖J N‖ above the
         # threshold), or once the plant has moved ``stale`` rad since the last renewal
-        against = any(
-            f.drift
-            and _verdict(f, k, directions=self._N, rule=keep).reason == "candidate moves the task"
-            for f in fits
-        )
+        # (two models must show it, as two must agree to detect: the freshest constant
+        # fit, least biased by a plant that changes along the window, and a drifting one;
+        # a drifting fit's end point alone was seen 20 px/rad off on the paper's arm)
+        def moves(f: WindowFit) -> bool:
+            verdict = _verdict(f, k, directions=self._N, rule=keep)
+            return verdict.reason == "candidate moves the task"
+
+        against = moves(fits[1]) and any(moves(f) for f in fits[0::2])
         if against or self._is_stale():
             self.release()
 
     def _is_stale(self) -> bool:
         """Whether the plant moved ``stale`` rad, or ``stale_along`` rad along the latched
-        N (the motion that turns a null space fastest), since the last renewal."""
-        along = float(np.linalg.norm(self._N.T @ self._drift_q))
-        return self._moved >= self.stale or along >= self.stale_along
-
-    def _along_N(self) -> bool:
-        """Whether the plant moved along the latched N by more than stale_along / 2 since the
-        statement was renewed (net, so a dither does not count)."""
-        return float(np.linalg.norm(self._N.T @ self._drift_q)) > 0.5 * self.stale_along
+        N (the motion that turns a null space fastest), since the last renewal, beyond
+        the excursion of the designed excitation (its ±a offsets are about the
+        configuration, not away from it)."""
+        along = float(np.linalg.norm(self._N.T @ self._drift_q)) - self._excursion
+        return self._moved - self._excursion >= self.stale or along >= self.stale_along
 
     def _renewed(self) -> None:
         """The statement was made (again) at this configuration."""
+        self._fresh = True
         self._moved = 0.0
+        self._excursion = 2.0 * float(np.linalg.norm(self._request[1]))
         self._drift_q = np.zeros(self._n)
 
     def _set_N(self, N: np.ndarray, kind: str | None) -> None:
@@ -397,8 +407,9 @@ class CertifiedEstimator:
         self._events.append(DetectionEvent(self._pairs, "release", N, "certified"))
 
     # ------------------------------------------------------------ designed excitation
-    def _plan(self, fit: WindowFit, kw: dict[str, float]) -> None:
+    def _plan(self, fits: list[WindowFit], kw: dict[str, float]) -> None:
         """Which trailing directions to excite next, and how much (see the module doc)."""
+        fit = fits[-1]
         n = self._n
         k = self._N.shape[1]
         top: Verdict | None = None
@@ -433,18 +444,47 @@ class CertifiedEstimator:
             D = np.hstack([fit.V[:, weak], D])
         if k:
             D = _drop(D, self._N)
-            if self.maintain:  # keep the certificate fresh along what is spared
-                D = np.hstack([D, self._N])
-        if D.shape[1] == 0:
-            self._request = (D, np.zeros(0))
-            return
-        amps = []
+        amps = self._amplitudes(fits, D)
+        if k and self.maintain:  # keep the certificate fresh along what is spared
+            D = np.hstack([D, self._N])
+            amps = np.concatenate([amps, self._maintained(fits, kw)])
+        self._request = (D, amps)
+        # the largest net excursion the excitation can add since the last renewal
+        self._excursion = max(self._excursion, 2.0 * float(np.linalg.norm(amps)))
+
+    def _amplitudes(self, fits: list[WindowFit], D: np.ndarray) -> np.ndarray:
+        """The cost rule for each column d of D: min(a_max, budget / the expected image
+        cost per rad of moving along d, the one-σ upper bound of ‖J d‖ from the fit
+        that knows it best), at least a_max · min_fraction. A one-σ bound because this
+        is a cost, not a statement: it lets the amplitude grow as soon as the data
+        say d is cheap, and the excitation it buys is what a statement needs."""
+        amps = np.empty(D.shape[1])
+        m = self._m
         for i in range(D.shape[1]):
             d = D[:, i : i + 1]
-            ub = float(np.linalg.norm(fit.J @ d)) + c * fit.standard_error(d)
+            ub = min(
+                norm_upper_bound(float(np.linalg.norm(f.J @ d)), f.standard_error(d), m, 1.0)
+                for f in fits
+            )
             a = self.budget / ub if ub > 0.0 else self.amplitude
-            amps.append(min(self.amplitude, max(self.min_fraction * self.amplitude, a)))
-        self._request = (D, np.array(amps))
+            amps[i] = min(self.amplitude, max(self.min_fraction * self.amplitude, a))
+        return amps
+
+    def _maintained(self, fits: list[WindowFit], kw: dict[str, float]) -> np.ndarray:
+        """Amplitudes along the latched N: the cost rule, and no more than the renewal
+        needs, a with c₀ σ̂ / (a √W) = half the keep threshold on the longest fit (a ±a
+        signal gives an increment variance 2a², the noise 2σ̂²), at least a_max ·
+        min_fraction."""
+        fit = fits[-1]
+        k = self._N.shape[1]
+        amps = self._amplitudes(fits, self._N)
+        keep = dict(kw, tilt=self.keep_tilt, resolution=1.5 * self.resolution)
+        thr = _verdict(fit, k, directions=self._N, rule=keep).threshold
+        if thr <= 0.0:
+            return amps
+        c0 = null_bound_constant(self._m, k, self.confidence)
+        need = 2.0 * c0 * fit.noise / (thr * np.sqrt(fit.samples))
+        return np.minimum(amps, max(need, self.min_fraction * self.amplitude))
 
     def excitation_request(self) -> tuple[np.ndarray, np.ndarray]:
         """(D (n, j) orthonormal directions, (j,) amplitudes, rad | m) to excite now."""
@@ -471,6 +511,24 @@ class CertifiedEstimator:
             s.flags.writeable = False
             self._svc = s
         return self._svc
+
+    @property
+    def spared_step(self) -> float:
+        """How far the levels below may move along the latched N per pair, rad | m
+        (‖Nᵀ Δθ‖): half of ``stale_along`` per check interval while the statement is
+        renewed at every check; from a check that could not renew it, only what is left
+        of half of ``stale_along`` (beyond the excitation's excursion) until one does.
+        The stack scales what the levels below command to this (``Task.spared_speed``),
+        so the plant never leaves the configuration a statement was made at faster
+        than the evidence follows."""
+        # at full rate while the statement holds with half its threshold to spare, slower
+        # as the margin of the last renewal shrinks (the plant then stays where the
+        # evidence is, which lets the next renewal gather it)
+        rate = 0.5 * self.stale_along / self.refresh * min(1.0, 2.0 * max(self._margin, 0.0))
+        if self._fresh or not self._N.shape[1]:
+            return rate
+        along = float(np.linalg.norm(self._N.T @ self._drift_q)) - self._excursion
+        return min(rate, max(0.5 * self.stale_along - along, 0.0))
 
     @property
     def redundant_directions(self) -> np.ndarray:

@@ -15,15 +15,15 @@ estimator's ρ):
   (white-noise form). The larger of the two is used: the first is right for pure
   sensor noise, the second covers model error (drift, nonlinearity) that does not
   repeat from step to step. σ² = s² / 2 (an increment carries two measurements).
-- :func:`certify` tests the k trailing right singular vectors N of Ĵ_W: with
-  c = √m + √k + z (a Gaussian m×k matrix of unit entries has ‖E‖₂ ≤ √m + √k + z with
-  probability ≥ 1 − e^{−z²/2}), the upper confidence bound of ‖J N‖,
-  ‖Ĵ_W N‖ + c·se(N), must be below the *threshold*
+- :func:`certify` tests the k trailing right singular vectors N of Ĵ_W: the upper
+  confidence bound of ‖J N‖₂ ≤ ‖J N‖_F is the noncentral-χ² bound of the m k entries
+  of Ĵ_W N, each with standard deviation ≤ se(N) (``estimation.noncentral``: about
+  5 se for pure noise at m k = 8, z = 3, where the triangle inequality
+  ‖Ĵ_W N‖ + (√m + √k + z) se gives about 10 se), and it must be below the *threshold*
   min(resolution · lb(σ₁), tilt · lb(σ_r)), lb the lower confidence bounds of the
   largest and the weakest kept singular value, to first order: σ_j − z·se(v_j)
-  (σ_j(Ĵ) − σ_j(J) ≈ u_jᵀ E v_j). Also below KEPT_RESOLUTION · lb(σ_r): near a
-  singular pose a weak real direction is small against σ₁ but not against the
-  weakest kept one (measured on robots/zoo/narrow7: σ = 1606, 208, 5.4 px/rad).
+  (σ_j(Ĵ) − σ_j(J) ≈ u_jᵀ E v_j). Also below KEPT_RESOLUTION · lb(σ_r) (1 by
+  default: no further condition; docs/notes/discovery.md, "near-singular poses").
   The first term decides the count
   (a real direction down to ``resolution`` of σ₁ is never spared); the second the
   direction (N within asin(tilt) of the true null space, towards the weakest kept
@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.estimation.noncentral import norm_lower_bound, norm_upper_bound
 
 #: Directions whose window excitation is below this fraction of the largest are
 #: treated as not excited (their estimate is set to 0 and their variance is huge).
@@ -50,7 +51,7 @@ EXCITED_RTOL = 1e-10
 #: A spared direction must also move the task by less than this fraction of the
 #: weakest kept singular value: near a singular pose (σ₃ ≪ σ₁) a weak real direction
 #: is small against σ₁ but not against what is kept.
-KEPT_RESOLUTION = 0.02
+KEPT_RESOLUTION = 1.0
 
 #: Default horizon of a statement, pairs (twice the default check interval).
 HORIZON = 10.0
@@ -260,15 +261,21 @@ def certify(
         raise ConfigurationError(f"k must be in [1, {n - 1}], got {k!r}")
     N = fit.V[:, n - k :] if directions is None else directions
     R = fit.V[:, : n - k]
-    est = _norm2(fit.J @ N)
+    JN = fit.J @ N
+    est = _norm2(JN)
     se = fit.standard_error(N)
     c = fit.margin(k, confidence)
     # a plant that changed along the window goes on changing until the statement is
     # renewed: the change of J N at the rate seen over the window, for ``horizon``
     # pairs, is added to the bound
     moved = fit.moved(N, confidence) * min(1.0, horizon / fit.samples)
-    upper = est + moved + c * se
-    lower = max(est - moved - c * se, 0.0)
+    # ‖J N‖₂ ≤ ‖J N‖_F, bounded from ‖Ĵ N‖_F by the noncentral χ² of its m k entries
+    # (each of standard deviation ≤ se); ‖J N‖₂ ≥ ‖J N‖_F / √k and ≥ ‖Ĵ N‖₂ − c se
+    dof = fit.shape[0] * k
+    frob = float(np.linalg.norm(JN))
+    upper = moved + norm_upper_bound(frob, se, dof, confidence)
+    lower_f = norm_lower_bound(frob, se, dof, confidence) / math.sqrt(k)
+    lower = max(max(est - c * se, lower_f) - moved, 0.0)
     # first order, σ_j(Ĵ) − σ_j(J) ≈ u_jᵀ E v_j: one direction's standard error
     s1 = fit.singular_values[0] - confidence * fit.standard_error(fit.V[:, :1])
     vr = R[:, n - k - 1 :]
@@ -280,8 +287,8 @@ def certify(
         reason = "certified"
     elif lower > threshold:
         reason = "candidate moves the task"
-    elif c * se >= threshold:
-        reason = "insufficient excitation"
+    elif norm_upper_bound(0.0, se, dof, confidence) >= threshold:
+        reason = "insufficient excitation"  # not even Ĵ N = 0 would certify
     else:
         reason = "not resolved yet"
     return Verdict(
@@ -303,12 +310,18 @@ def _norm2(M: np.ndarray) -> float:
     return float(np.linalg.norm(M, 2))
 
 
+def null_bound_constant(m: int, k: int, confidence: float) -> float:
+    """c₀: the upper bound :func:`certify` gives for a null N is about c₀ · se (the
+    noncentral χ² bound at ‖Ĵ N‖_F = √(m k) se, the typical size of pure noise)."""
+    dof = m * k
+    return norm_upper_bound(math.sqrt(dof), 1.0, dof, confidence)
+
+
 def information_needed(noise: float, threshold: float, m: int, k: int, confidence: float) -> float:
     """Σ (vᵀΔθ)² (rad², alternating excitation) a window needs to certify a null v.
 
-    With ‖Ĵ_W v‖ ≈ 0 the bound is c·σ/√I (I the excitation along v, rad², for an
-    alternating ±a excitation I = W a²): certification needs I > (c σ / threshold)².
+    With Ĵ_W v pure noise the bound is c₀·σ/√I (I the excitation along v, rad², for
+    an alternating ±a excitation I = W a²): certification needs I > (c₀ σ / threshold)².
     The (σ/τ)² law of the issue with the constant of :func:`certify`.
     """
-    c = math.sqrt(m) + math.sqrt(k) + confidence
-    return (c * noise / threshold) ** 2
+    return (null_bound_constant(m, k, confidence) * noise / threshold) ** 2

@@ -22,6 +22,7 @@ from sparedof.resolve.level import Level, LevelReport, Tolerances
 from sparedof.resolve.pinv import PinvResolution
 from sparedof.resolve.qp import QPResolution, build_qp
 from sparedof.resolve.resolution import Resolver
+from sparedof.resolve.spared_motion import spared_motion
 from sparedof.tasks.base import State, Task
 
 SOLVERS = ("pinv", "qp")
@@ -184,6 +185,7 @@ class Stack:
         self.observe(state)
         bounds = combined_bounds(self.limits, state.q, dt, self._v_prev) if self.limits else None
         out = self._resolver.solve(self._resolve_levels, state, dt, bounds)
+        out = spared_motion(self._resolve_levels, out, state, bounds)
         v = out.v
         self.report, self.saturation = out.reports, out.saturation
         if not math.isfinite(sum(v.tolist())):  # NaN or inf: a task gave a non-finite error

@@ -402,6 +402,23 @@ class AdaptiveVisualServo(Task):
             return readonly(np.zeros((self.n, 0)))
         return N
 
+    def spared_speed(self, state: State) -> float | None:
+        """The estimator's ``spared_step`` (rad per pair) over the control period, rad/s;
+        None when the estimator bounds nothing (e.g. the gap detector)."""
+        step = getattr(self.estimator, "spared_step", None)
+        if step is None or self._dt is None or self._dt <= 0.0:
+            return None
+        return float(step) / self._dt
+
+    def spared_excitation(self, state: State) -> np.ndarray | None:
+        """The designed excitation along the latched redundancy, (n,) rad/s (None: none).
+        The stack adds it after every level (see ``sparedof.tasks.excitation``)."""
+        ex = self._excitation
+        if ex is None or self._t_obs is None or state.t != self._t_obs:
+            return None
+        v = ex.spared_velocity
+        return v if v.any() else None
+
     def metrics(self) -> dict[str, Any]:
         """x, x_d, error (px; NaN on rows not trusted), sigma (singular values of Ĵ),
         d (UD pivots), rank, and the tracking health: ``used`` (P,) 1 for a trusted

@@ -100,6 +100,18 @@ class Task:
         """None: the stack derives the free space from ``jacobian`` (model tasks)."""
         return None
 
+    def spared_speed(self, state: State) -> float | None:
+        """The largest speed the levels below may move along :meth:`null_space`, rad/s
+        (‖Nᵀ v‖; None: no bound). A task whose spared directions are a statement about
+        the configuration it was made at bounds how fast the plant may leave it."""
+        return None
+
+    def spared_excitation(self, state: State) -> np.ndarray | None:
+        """A joint velocity (n,) rad/s the stack adds after every level, inside
+        :meth:`null_space` (a designed excitation the levels below must not cancel);
+        None: none."""
+        return None
+
     def metrics(self) -> dict[str, Any]:
         """Quantities the run log records for this task at each step."""
         return {}

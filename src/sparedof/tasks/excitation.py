@@ -13,6 +13,12 @@ excited independently of the others and of the task's own (smoother) motion, at 
 highest frequency, which the task's error feedback cannot cancel and the evidence
 fit resolves best (docs/notes/discovery.md). The rows are scaled by
 g = max(ROW_SCALE, σ₁ of the task's Jacobian), far above any damping.
+
+Directions inside what the task already spares (the estimator's latched redundancy,
+kept under excitation so the statement can be renewed) get no rows: the levels
+below act in that room and would cancel the signal. Their velocity,
+``spared_velocity``, is added by the stack after every level
+(``Task.spared_excitation``, ``sparedof.resolve.spared_motion``).
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ class Excitation:
         self._rows = np.zeros((0, n))
         self._err = np.zeros(0)
         self.velocity = np.zeros(n)
+        self.spared_velocity = np.zeros(n)
 
     def plan(self, estimator: Any, J: np.ndarray, gain: float, dt: float | None) -> None:
         """Read the estimator's request and build this step's rows (none without one)."""
@@ -48,6 +55,7 @@ class Excitation:
             self._rows = np.zeros((0, self.n))
             self._err = np.zeros(0)
             self.velocity = np.zeros(self.n)
+            self.spared_velocity = np.zeros(self.n)
             return
         D, amps = request()
         j = D.shape[1]
@@ -55,15 +63,24 @@ class Excitation:
             self._rows = np.zeros((0, self.n))
             self._err = np.zeros(0)
             self.velocity = np.zeros(self.n)
+            self.spared_velocity = np.zeros(self.n)
             return
         new = self._rng.choice((-1.0, 1.0), size=self.n)
         u = amps * (new[:j] - self._signs[:j]) / dt
         self._signs = new
+        # directions inside what the task spares are moved after the whole stack (the
+        # levels below would otherwise cancel the signal in the room they are given)
+        N = getattr(estimator, "redundant_directions", None)
+        inside = np.zeros(j, dtype=bool)
+        if N is not None and np.ndim(N) == 2 and np.shape(N)[1]:
+            inside = np.linalg.norm(np.asarray(N).T @ D, axis=0) > 1.0 - 1e-6
         s1 = float(np.linalg.norm(J, 2)) if J.size else 0.0
         g = max(ROW_SCALE, s1)
-        self._rows = g * D.T
-        self._err = g * u / gain
+        out = ~inside
+        self._rows = g * D[:, out].T
+        self._err = g * u[out] / gain
         self.velocity = D @ u
+        self.spared_velocity = D[:, inside] @ u[inside]
 
     def stack(self, J: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(J, e) with this step's excitation rows below (the same arrays without)."""

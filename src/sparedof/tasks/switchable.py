@@ -76,6 +76,14 @@ class Switchable(Task):
         """The inner task's while on; None while off (the stack derives "everything")."""
         return self.inner.null_space(state) if self.active else None
 
+    def spared_speed(self, state: State) -> float | None:
+        """The inner task's while on; None while off."""
+        return self.inner.spared_speed(state) if self.active else None
+
+    def spared_excitation(self, state: State) -> np.ndarray | None:
+        """The inner task's while on; None while off."""
+        return self.inner.spared_excitation(state) if self.active else None
+
     def metrics(self) -> dict[str, Any]:
         """The inner task's metrics and ``active`` (1.0 on, 0.0 off)."""
         out = dict(self.inner.metrics())
