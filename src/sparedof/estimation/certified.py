@@ -43,7 +43,6 @@ from sparedof.estimation.covariance import CovarianceKind
 from sparedof.estimation.detectors import DetectionEvent
 from sparedof.estimation.estimator import JacobianEstimator
 from sparedof.estimation.evidence import (
-    KEPT_RESOLUTION,
     Verdict,
     WindowFit,
     certify,
@@ -312,7 +311,8 @@ class CertifiedEstimator:
                     continue
                 second = _verdict(other, j, directions=T, rule=kw)
                 if second.certified:
-                    self._margin = 1.0 - max(first.upper, second.upper) / first.threshold
+                    upper = max(first.upper, second.upper)
+                    self._margin = 1.0 - upper / first.threshold
                     return T
         return None
 
@@ -347,7 +347,7 @@ class CertifiedEstimator:
             kw,
             tilt=self.keep_tilt,
             resolution=1.5 * self.resolution,
-            kept_resolution=self.keep_tilt,  # the near-singular guard is the detection's
+            guard_weak=0.0,  # the weak-direction guard is the detection's
         )
         T = self._certified(fits, k, keep, near=self._N)
         if T is not None:
@@ -367,7 +367,11 @@ class CertifiedEstimator:
             return verdict.reason == "candidate moves the task"
 
         against = moves(fits[1]) and any(moves(f) for f in fits[0::2])
-        if against or self._is_stale():
+        # a statement that could not be renewed holds only near where it was made: half
+        # the stale budget (measured on robots/zoo/narrow7: 0.24 rad of servo motion
+        # after a failed renewal turned the null space by 11°)
+        left = self._moved - self._excursion >= 0.5 * self.stale
+        if against or left or self._is_stale():
             self.release()
 
     def _is_stale(self) -> bool:
@@ -619,7 +623,7 @@ def _verdict(
         tilt=rule["tilt"],
         confidence=rule["confidence"],
         directions=directions,
-        kept_resolution=rule.get("kept_resolution", KEPT_RESOLUTION),
+        guard_weak=bool(rule.get("guard_weak", 1.0)),
     )
 
 

@@ -22,8 +22,8 @@ estimator's ρ):
   ‖Ĵ_W N‖ + (√m + √k + z) se gives about 10 se), and it must be below the *threshold*
   min(resolution · lb(σ₁), tilt · lb(σ_r)), lb the lower confidence bounds of the
   largest and the weakest kept singular value, to first order: σ_j − z·se(v_j)
-  (σ_j(Ĵ) − σ_j(J) ≈ u_jᵀ E v_j). Also below KEPT_RESOLUTION · lb(σ_r) (1 by
-  default: no further condition; docs/notes/discovery.md, "near-singular poses").
+  (σ_j(Ĵ) − σ_j(J) ≈ u_jᵀ E v_j). And, to detect, not significantly nonzero (its
+  lower confidence bound 0): a weak real direction is kept however small.
   The first term decides the count
   (a real direction down to ``resolution`` of σ₁ is never spared); the second the
   direction (N within asin(tilt) of the true null space, towards the weakest kept
@@ -48,11 +48,6 @@ from sparedof.estimation.noncentral import norm_lower_bound, norm_upper_bound
 #: treated as not excited (their estimate is set to 0 and their variance is huge).
 EXCITED_RTOL = 1e-10
 
-#: A spared direction must also move the task by less than this fraction of the
-#: weakest kept singular value: near a singular pose (σ₃ ≪ σ₁) a weak real direction
-#: is small against σ₁ but not against what is kept.
-KEPT_RESOLUTION = 1.0
-
 #: Default horizon of a statement, pairs (twice the default check interval).
 HORIZON = 10.0
 
@@ -62,6 +57,7 @@ REASONS = (
     "candidate moves the task",
     "kept directions not resolved",
     "not resolved yet",
+    "weak real direction",
 )
 
 
@@ -237,7 +233,7 @@ def certify(
     confidence: float,
     directions: np.ndarray | None = None,
     horizon: float = HORIZON,
-    kept_resolution: float = KEPT_RESOLUTION,
+    guard_weak: bool = True,
 ) -> Verdict:
     """Test whether the k trailing directions of ``fit`` (or ``directions``) are redundant.
 
@@ -248,8 +244,11 @@ def certify(
         tilt: and ‖J N‖ < tilt · σ_r, σ_r the weakest kept (direction accuracy).
         confidence: z of the bound (module doc).
         directions: (n, k) orthonormal candidates instead of the trailing vectors.
-        kept_resolution: and ‖J N‖ < kept_resolution · σ_r (a weak real direction
-            near a singular pose).
+        guard_weak: also refuse candidates whose effect is significantly nonzero
+            (lower bound > 0), however small: a weak real direction near a singular
+            pose (robots/zoo/narrow7: σ = 1606, 208, 5.4 px/rad, the 5.4 one spared
+            as a 5th direction without it). Detections use it; renewals of a latched
+            span do not (its effect is never exactly 0 on a nonlinear plant).
         horizon: pairs ahead the statement must hold (the plant's significant change
             along the window, at its rate, for this many pairs is added).
 
@@ -280,9 +279,11 @@ def certify(
     s1 = fit.singular_values[0] - confidence * fit.standard_error(fit.V[:, :1])
     vr = R[:, n - k - 1 :]
     sr = fit.singular_values[n - k - 1] - confidence * fit.standard_error(vr)
-    threshold = max(min(resolution * s1, tilt * sr, kept_resolution * sr), 0.0)
+    threshold = max(min(resolution * s1, tilt * sr), 0.0)
     if threshold <= 0.0:
         reason = "kept directions not resolved"
+    elif upper < threshold and guard_weak and lower > 0.0:
+        reason = "weak real direction"
     elif upper < threshold:
         reason = "certified"
     elif lower > threshold:
