@@ -10,7 +10,8 @@ joints, the paper arm apart), robots/chains/, robots/prismatic5/, robots/zoo/
 ``tasks/paper_4dof.py``. Sensors: noise 0, 0.1, 0.3, 0.5 px and a 1 px grid. Each
 run lasts 30 s of simulated time (the swap-in's identification phase included),
 with the scenario's own defaults, and runs through ``sparedof.sweep.run_sweep`` on
-one local Dask cluster. Every run's record goes to ``out/bench/discovery/`` (or
+one Dask cluster (``benchmarks/sweep_study.py``: a local one by default, ``--scheduler
+ADDRESS`` for another). Every run's record goes to ``out/bench/discovery/`` (or
 ``$SPAREDOF_BENCH_OUT/discovery``; emptied first, unless ``--resume``), the tables to
 the bench's RESULTS.md section (``out/bench/RESULTS.md``; with ``--record`` the
 tracked ``benchmarks/RESULTS.md``).
@@ -34,14 +35,14 @@ RMS image error after the transient (px).
 from __future__ import annotations
 
 import argparse
-import concurrent.futures
 import os
-import shutil
 import statistics
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+from benchmarks.sweep_study import add_arguments, out_folder
 
 ROOT = Path(__file__).resolve().parents[1]
 SWAP = ROOT / "tasks" / "urdf_swap.py"
@@ -107,31 +108,21 @@ def _sensor(row: Mapping[str, Any]) -> str:
     return next(label for label, n, q in SENSORS if q == 0.0 and n == noise)
 
 
-def run(labels: Sequence[str], seeds: int, out: Path, resume: bool) -> list[dict[str, Any]]:
-    """Run every robot's sweeps on one local cluster; one dict per run (robot, sensor, class)."""
-    from sparedof.sweep import run_sweep
-    from sparedof.sweep.engine import cluster_client
+def run(labels: Sequence[str], seeds: int, out: Path, args: Any) -> list[dict[str, Any]]:
+    """Run every robot's sweeps on one cluster (benchmarks.sweep_study); one dict per run
+    (robot, sensor, class)."""
+    from benchmarks.sweep_study import run_study
 
-    if out.exists() and not resume:
-        shutil.rmtree(out)
     table = robots()
-    jobs = [job for label in labels for job in _sweeps(label, table[label])]
+    jobs = [
+        (sub, {**kw, "seeds": range(seeds)}) for lb in labels for sub, kw in _sweeps(lb, table[lb])
+    ]
+    how = {"scheduler": args.scheduler, "workers": args.workers, "resume": args.resume}
+    results = run_study(jobs, out, name="discovery", **how)
     rows: list[dict[str, Any]] = []
-    with (
-        cluster_client(workers=os.cpu_count() or 1, quiet=True) as client,
-        concurrent.futures.ThreadPoolExecutor(3) as pool,  # keeps the workers fed
-    ):
-        futures = {
-            pool.submit(run_sweep, out=out / sub, seeds=range(seeds), client=client, **kw): sub
-            for sub, kw in jobs
-        }
-        for fut in concurrent.futures.as_completed(futures):
-            sub = futures[fut]
-            result = fut.result()
-            print(f"[discovery] {sub}: {len(result.rows)} runs, {result.failed} not ok", flush=True)
-            for rec in result.records:
-                for row in _rows_of(sub.split("/")[0], rec):
-                    rows.append(row)
+    for sub, result in results.items():
+        for rec in result.records:
+            rows.extend(_rows_of(sub.split("/")[0], rec))
     return rows
 
 
@@ -224,19 +215,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--quick", action="store_true", help=f"robots {QUICK}, 3 seeds")
     ap.add_argument("--seeds", type=int, default=None, help="seeds per cell (default 10; quick 3)")
     ap.add_argument("--robots", default="", help="comma-separated robot labels (default: all)")
-    ap.add_argument("--out", default=None, help="the runs' folder (default: out/bench/discovery)")
-    ap.add_argument("--resume", action="store_true", help="keep the runs already in --out")
     ap.add_argument("--record", action="store_true", help="write benchmarks/RESULTS.md")
     ap.add_argument(
         "--tabulate", action="store_true", help="run nothing: the tables of the records in --out"
     )
+    add_arguments(ap)
     args = ap.parse_args(argv)
-    from benchmarks.harness import Bench, quick, results_path
+    from benchmarks.harness import Bench, quick
 
     if args.record:
         os.environ["SPAREDOF_BENCH_RECORD"] = "1"
     args.quick = args.quick or quick()
-    args.out = args.out or str(results_path().parent / "discovery")
+    args.out = str(out_folder(args, "discovery"))
     table = robots()
     labels = [s for s in args.robots.split(",") if s] or (
         list(QUICK) if args.quick else list(table)
@@ -249,7 +239,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.tabulate:
         rows = tabulate(Path(args.out), labels)
     else:
-        rows = run(labels, seeds, Path(args.out), args.resume)
+        rows = run(labels, seeds, Path(args.out), args)
     order = {label: i for i, label in enumerate(labels)}
     rows.sort(key=lambda r: (order[r["robot"]], r["sensor"], r["seed"] or 0))
     wall = time.perf_counter() - t0

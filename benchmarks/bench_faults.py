@@ -1,8 +1,10 @@
 """Tracker faults: outliers, missing points, occlusions and the rendered-image path.
 
-    python -m benchmarks.bench_faults              # print
-    python -m benchmarks.bench_faults --record     # and write its RESULTS.md section
+    python -m benchmarks.bench_faults              # print, and out/bench/RESULTS.md
+    python -m benchmarks.bench_faults --record     # the tracked benchmarks/RESULTS.md
     python -m benchmarks.bench_faults --seeds 3 --cases paper   # a quicker look
+    python -m benchmarks.bench_faults --quick      # 3 short paper runs: a smoke run
+    python -m benchmarks.bench_faults --scheduler tcp://HOST:8786   # on a Dask cluster
 
 Cases (issue 12), 10 seeds each, on the paper arm's case 2 (``tasks/paper_4dof.py``)
 and on the Panda swap-in (``tasks/urdf_swap.py``):
@@ -22,12 +24,17 @@ the true null direction turns by 45°); the largest angle to the truth at the en
 where the points really are, whatever the tracker reported), and over the points the
 servo trusted (``visible RMS``); the servo's rejected frames per point. With ``sensor=image``, the
 per-frame cost of rendering and tracking.
+
+Every run goes through ``sparedof.sweep.run_sweep`` (one sweep per case, its seeds,
+on one Dask cluster: ``benchmarks/sweep_study.py``; records under
+``out/bench/faults/``); :func:`faults_measure` takes these figures on the worker.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import sys
 import time
@@ -37,8 +44,9 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Bench
-from sparedof.scenario import find_task_file, load_scenario
+from benchmarks.harness import Bench, quick
+from benchmarks.sweep_study import Job, add_arguments, ok_records, out_folder, run_study, slug
+from sparedof.scenario import find_task_file
 from sparedof.subspace import largest_angle_deg, null_space
 
 WRONG_DEG = 10.0  # the issue's bound: a latched direction further than this from the truth
@@ -101,27 +109,31 @@ def _servo(stack: Any) -> Any:
     raise LookupError("no servo in the stack")
 
 
-def _run(scenario: str, params: dict[str, Any]) -> dict[str, Any]:
-    sf = load_scenario(find_task_file(scenario))
-    (run,) = sf.build(params).runs
+def faults_measure(run: Any, parameters: dict[str, Any]) -> Callable[[Any], dict[str, Any]]:
+    """A sweep's measure (``sparedof.sweep.worker``): wraps the run's stack in a
+    :class:`Watch`; after the run, the figures of the module docstring."""
     sim = run.simulation
     servo = _servo(sim.stack)
-    feats = getattr(servo.sensor, "features", None)
+    feats = sim.truth["servo"].features
     sensor = servo.sensor
     watch = Watch(sim.stack, servo, lambda q: null_space(feats.jacobian(q), 1e-6, 1e-9))
     sim.stack = watch
-    t0 = time.perf_counter()
-    log = run.execute(progress=False)
-    wall = time.perf_counter() - t0
+
+    def finish(log: Any) -> dict[str, Any]:
+        return _figures(log, run.after_s, servo, feats, watch, getattr(sensor, "sensor", sensor))
+
+    return finish
+
+
+def _figures(log: Any, after_s: float, servo: Any, feats: Any, watch: Watch, inner: Any) -> dict:
     data = log.tasks["servo"]
-    after = log.t >= run.after_s - 1e-12
+    after = log.t >= after_s - 1e-12
     true_x = np.array([feats.value(q) for q in log.q[after]])
     err = data["x_d"][after] - true_x
     used = np.repeat(data["used"][after] > 0.5, 2, axis=1)
     detect = [d.t for d in log.detections if d.kind == "detect"]
     final = null_space(feats.jacobian(log.q[-1]), 1e-6, 1e-9)
     N = np.asarray(servo.null_space(None), dtype=float)
-    inner = getattr(sensor, "sensor", sensor)
     out = {
         "detect_s": detect[0] if detect else math.nan,
         "count": N.shape[1],
@@ -134,13 +146,24 @@ def _run(scenario: str, params: dict[str, Any]) -> dict[str, Any]:
         "rms_visible": float(np.sqrt(np.mean(err[used] ** 2))) if used.any() else math.nan,
         "rejected": int(data["rejected"][-1].sum()),
         "theta3": float(log.q[-1, 2]) if log.q.shape[1] == 4 else math.nan,
-        "wall_s": wall,
+        "wall_s": float(log.meta.get("wall_time_s") or math.nan),
         "stopped": log.meta.get("stopped"),
     }
     if hasattr(inner, "render_s") and inner.frames:
         out["render_ms"] = 1e3 * inner.render_s / inner.frames
         out["track_ms"] = 1e3 * inner.track_s / inner.frames
     return out
+
+
+def _measured(result: Any) -> list[dict[str, Any]]:
+    """The measure of each run of a sweep that ran (NaN back where JSON has null)."""
+    rows = []
+    for _, _, summary in ok_records(result, "faults"):
+        m = dict(summary["measure"])
+        for key in ("detect_s", "final_deg", "rms_visible", "theta3", "wall_s"):
+            m[key] = math.nan if m.get(key) is None else m[key]
+        rows.append(m)
+    return rows
 
 
 def _summary(rows: list[dict[str, Any]], clean_worst: float) -> dict[str, Any]:
@@ -187,31 +210,60 @@ def _cases(which: str) -> list[tuple[str, str, dict[str, Any]]]:
 
 
 SCENARIOS = {"paper": "paper_4dof.py", "panda": "urdf_swap.py"}
+QUICK = ("clean", "outliers 5 % at 300 px")  # --quick: these paper cases
+
+
+def _jobs(cases: list[tuple[str, str, dict[str, Any]]], args: Any) -> list[Job]:
+    """One sweep per case (benchmarks.sweep_study): its seeds, the faults' measure."""
+    jobs: list[Job] = []
+    for rig, label, params in cases:
+        random = any(k in params for k in ("outliers", "missing", "sensor"))
+        seeds = (args.image_seeds if "sensor" in params else args.seeds) if random else 1
+        if args.duration is not None:
+            params = {**params, "duration": args.duration}
+        kw = {"params": params, "seeds": range(seeds), "measure": faults_measure}
+        jobs.append((f"{rig}/{slug(label)}", {"file": find_task_file(SCENARIOS[rig]), **kw}))
+    return jobs
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--record", action="store_true", help="write the RESULTS.md section")
-    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--quick", action="store_true", help=f"paper {QUICK}, 2 seeds, 6 s")
+    ap.add_argument("--record", action="store_true", help="write benchmarks/RESULTS.md")
+    ap.add_argument("--seeds", type=int, default=None, help="seeds of a random case (10)")
     ap.add_argument("--image-seeds", type=int, default=3, help="seeds of the sensor=image cases")
     ap.add_argument("--cases", choices=("all", "paper", "panda"), default="all")
     ap.add_argument("--only", default="", help="run only cases whose label contains this")
+    ap.add_argument("--duration", type=float, default=None, help="simulated time, s")
+    add_arguments(ap)
     args = ap.parse_args(argv)
+    if args.record:
+        os.environ["SPAREDOF_BENCH_RECORD"] = "1"
+    if args.quick:
+        os.environ["SPAREDOF_BENCH_QUICK"] = "1"  # the harness's short timings
+    cases = [c for c in _cases(args.cases) if not args.only or args.only in c[1]]
+    if quick():
+        cases = [c for c in _cases("paper") if c[1] in QUICK]
+        args.seeds, args.duration = args.seeds or 2, args.duration or 6.0
+    args.seeds = args.seeds or 10
+    t0 = time.perf_counter()
+    how = {"scheduler": args.scheduler, "workers": args.workers, "resume": args.resume}
+    done = run_study(_jobs(cases, args), out_folder(args, "faults"), name="faults", **how)
+    wall = time.perf_counter() - t0
     results: list[tuple[str, str, dict[str, Any]]] = []
     clean_worst: dict[str, float] = {}
-    for rig, label, params in _cases(args.cases):
-        if args.only and args.only not in label:
+    for (rig, label, _), result in zip(cases, done.values(), strict=True):
+        rows = _measured(result)
+        if not rows:
             continue
-        random = any(k in params for k in ("outliers", "missing", "sensor"))
-        seeds = (args.image_seeds if "sensor" in params else args.seeds) if random else 1
-        rows = [_run(SCENARIOS[rig], {**params, "seed": s}) for s in range(seeds)]
         if label == "clean":
             clean_worst[rig] = max(r["worst_deg"] for r in rows)
         s = _summary(rows, clean_worst.get(rig, 0.0))
         results.append((rig, label, s))
         print(f"[faults] {rig}: {label}: {_line(s)}", flush=True)
-    if args.record:
-        _record(results)
+    runs = sum(len(r.rows) for r in done.values())
+    where = args.scheduler or f"{args.workers or os.cpu_count()} local workers"
+    _record(results, f"{runs} runs through `sparedof.sweep`, {wall:.0f} s wall on {where}.")
 
 
 def _line(s: dict[str, Any]) -> str:
@@ -233,9 +285,10 @@ def _line(s: dict[str, Any]) -> str:
     return ", ".join(parts)
 
 
-def _record(results: list[tuple[str, str, dict[str, Any]]]) -> None:
-    bench = Bench("faults", "Tracker faults: outliers, missing points, occlusions, images",
-                  notes=__doc__.split("\n\n", 2)[2])  # fmt: skip
+def _record(results: list[tuple[str, str, dict[str, Any]]], how: str) -> None:
+    """This bench's RESULTS.md section (out/bench/ unless recording)."""
+    notes = (__doc__ or "").split("\n\n", 2)[2] + "\n" + how
+    bench = Bench("faults", "Tracker faults: outliers, missing points, occlusions, images", notes)
     for rig, label, s in results:
         bench.add(label, s["wall_s"], group=rig, note=_line(s))
     bench.write()

@@ -1,6 +1,9 @@
 """The estimator under camera noise: the paper's arm and the paper's linear plant.
 
     python -m benchmarks.bench_noise            # from the repo root (about a minute)
+    python -m benchmarks.bench_noise --quick    # 3 short runs: a smoke run
+    python -m benchmarks.bench_noise --record   # the tracked benchmarks/RESULTS.md
+    python -m benchmarks.bench_noise --scheduler tcp://HOST:8786   # on a Dask cluster
 
 Tables (in the section's notes):
 
@@ -8,7 +11,10 @@ Tables (in the section's notes):
   0, 0.1, 0.2, 0.5 px and a 1 px grid, at 33 ms and 10 ms: first detection time,
   the events, the count and the null-space angle at the end, θ₃ at the end and the
   RMS image error. Twice: with the defaults (noise estimated online) and with the
-  estimator told the camera's noise (``noise_px``: clamp and summing on);
+  estimator told the camera's noise (``estimator_noise_px``: clamp and summing on).
+  These 18 runs go through ``sparedof.sweep.run_sweep`` on one Dask cluster
+  (``benchmarks/sweep_study.py``: local by default; records under
+  ``out/bench/noise/``); :func:`arm_measure` adds what the summary lacks;
 - the paper's linear plant (Δx = J Δθ, J of §3.1) in the loop of
   ``tests/test_estimation_noise.py`` with its slow joint excitation, seeds 0-3;
 - the information along the true null direction that the arm's closed loop supplies
@@ -25,106 +31,139 @@ only); with the gap detector +9 µs at n = 4 and 7 (18.9 → 27.9 µs at n = 7) 
 
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from benchmarks.harness import Bench
+from benchmarks.harness import Bench, quick
+from benchmarks.sweep_study import Job, add_arguments, ok_records, out_folder, run_study, slug
 from sparedof.estimation import JacobianEstimator
 
 ROOT = Path(__file__).resolve().parents[1]
-SENSORS = [("0", 0.0, 0.0), ("0.1 px", 0.1, 0.0), ("0.2 px", 0.2, 0.0), ("0.5 px", 0.5, 0.0)]
-SENSORS += [("1 px grid", 0.0, 1.0)]
+PAPER = ROOT / "tasks" / "paper_4dof.py"
+Sensor = tuple[str, float, float]
+"""(label, noise σ px, pixel grid px; 0: none)."""
+SENSORS: list[Sensor] = [("0", 0.0, 0.0), ("0.1 px", 0.1, 0.0), ("0.2 px", 0.2, 0.0)]
+SENSORS += [("0.5 px", 0.5, 0.0), ("1 px grid", 0.0, 1.0)]
+DURATION_S = 20.0
+QUICK, QUICK_S = ("0", "0.1 px"), 4.0  # --quick: these sensors at 33 ms, 4 s simulated
 
 
-def arm_run(dt: float, noise: float, quant: float, told: bool, duration: float = 20.0) -> dict:
-    """Case 2 of the paper's scenario; ``told``: the servo's estimator gets ``noise_px``."""
-    from sparedof.features import paper_rig
-    from sparedof.report import summarize_run
-    from sparedof.scenario import load_scenario
-
-    sf = load_scenario(ROOT / "tasks" / "paper_4dof.py")
-    params = {"case": "2", "dt": dt, "duration": duration, "noise_px": noise}
-    params["quantize_px"] = quant
-    run = sf.build(params).runs[0]
-    servo = next(t for t in run.simulation.tasks if t.name == "servo")
-    if told:
-        n = servo.n
-        servo.estimator = JacobianEstimator(
-            100.0 * np.vstack([np.eye(n), np.eye(n)]),
-            rho=0.8,
-            P0=np.eye(n),
-            detector="gap",
-            gap=0.02,
-            noise_px=max(math.sqrt(noise**2 + quant**2 / 12.0), 1e-12),
-        )
+def arm_measure(run: Any, parameters: dict[str, Any]) -> Callable[[Any], dict[str, float]]:
+    """A sweep's measure (``sparedof.sweep.worker``): records every Δθ the servo's
+    estimator gets; after the run, the estimator's noise estimate (px) and the
+    information along the true null direction per 5 updates (median, 95th
+    percentile, rad²; ρ = 0.8 remembers ~5), from the simulation's truth."""
+    sim = run.simulation
+    servo = next(t for t in sim.tasks if t.name == "servo")
+    features = sim.truth["servo"].features
     H: list[np.ndarray] = []
     update = servo.estimator.update
 
-    def recording(dtheta: Any, dx: Any) -> bool:
+    def recording(dtheta: Any, *args: Any, **kwargs: Any) -> bool:
         H.append(np.array(dtheta, dtype=float))
-        return bool(update(dtheta, dx))
+        return bool(update(dtheta, *args, **kwargs))
 
-    servo.estimator.update = recording  # type: ignore[method-assign]
-    log = run.execute(progress=False)
-    s = summarize_run(log)
-    red = s["redundancy"]
-    # information along the true null direction per 5 steps (ρ = 0.8 remembers ~5)
-    rig = paper_rig()
-    info = []
-    for k, h in enumerate(H):
-        _, _, Vt = np.linalg.svd(rig.features.jacobian(log.q[min(k, len(log.q) - 1)]))
-        info.append(float(Vt[-1] @ h) ** 2)
-    win = np.convolve(np.array(info), np.ones(5), "valid") if len(info) >= 5 else np.zeros(1)
-    return {
-        "first": red["first_detection_s"],
-        "events": [(e["kind"][0], round(e["t"], 2), e["k"]) for e in red["events"]],
-        "count": red["count"],
-        "angle": red["null_angle_deg"],
-        "theta3": s["theta3_final"],
-        "rms": s["rms_image_error_px"],
-        "noise_est": float(servo.estimator.noise),
-        "info_median": float(np.median(win)),
-        "info_p95": float(np.percentile(win, 95)),
-    }
+    servo.estimator.update = recording
+
+    def finish(log: Any) -> dict[str, float]:
+        info = []
+        for k, h in enumerate(H):
+            _, _, Vt = np.linalg.svd(features.jacobian(log.q[min(k, len(log.q) - 1)]))
+            info.append(float(Vt[-1] @ h) ** 2)
+        win = np.convolve(np.array(info), np.ones(5), "valid") if len(info) >= 5 else np.zeros(1)
+        return {
+            "noise_est": float(servo.estimator.noise),
+            "info_median": float(np.median(win)),
+            "info_p95": float(np.percentile(win, 95)),
+        }
+
+    return finish
+
+
+def arm_jobs(dts: Sequence[float], sensors: Sequence[Sensor], duration: float) -> list[Job]:
+    """The arm's sweeps (benchmarks.sweep_study): per sensor and estimator, dt on the grid.
+    *noise given*: the scenario's ``estimator_noise_px`` = the sensor's σ (√(σ² + step²/12)
+    for the grid)."""
+    jobs: list[Job] = []
+    for label, noise, quant in sensors:
+        for told in (False, True):
+            if told and noise == 0.0 and quant == 0.0:
+                continue
+            params = {"case": "2", "duration": duration, "noise_px": noise, "quantize_px": quant}
+            if told:
+                params["estimator_noise_px"] = math.sqrt(noise**2 + quant**2 / 12.0)
+            sub = f"{slug(label)}/{'given' if told else 'defaults'}"
+            kw = {"file": PAPER, "grid": {"dt": list(dts)}, "params": params}
+            jobs.append((sub, {**kw, "measure": arm_measure}))
+    return jobs
+
+
+def arm_runs(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """One dict per arm run (dt, sensor, told and its figures), in the table's order."""
+    rows = []
+    label_of = {slug(label): label for label, _, _ in SENSORS}
+    for sub, result in results.items():
+        folder, kind = sub.split("/")
+        for rec, _, s in ok_records(result, "noise"):
+            red = s.get("redundancy") or {}
+            events = [(e["kind"][0], round(e["t"], 2), e["k"]) for e in red.get("events") or []]
+            rows.append(
+                {
+                    "dt": rec["parameters"]["dt"],
+                    "sensor": label_of[folder],
+                    "told": kind == "given",
+                    "first": red.get("first_detection_s"),
+                    "events": events,
+                    "count": red.get("count"),
+                    "angle": red.get("null_angle_deg"),
+                    "theta3": s["theta3_final"],
+                    "rms": s["rms_image_error_px"],
+                    **s["measure"],
+                }
+            )
+    order = [label for label, _, _ in SENSORS]
+    rows.sort(key=lambda r: (-r["dt"], order.index(r["sensor"]), r["told"]))
+    return rows
 
 
 def _fmt(x: float | None, digits: int = 2, unit: str = "") -> str:
     return "–" if x is None else f"{x:.{digits}f}{unit}"
 
 
-def arm_table() -> str:
+def arm_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """The arm's table and the information table (Markdown) of :func:`arm_runs`' rows."""
     lines = [
         "| dt | sensor | estimator | first detection | events | count | angle to null | "
         "θ₃ end (rad) | RMS image error | noise estimate |",
         "|---|---|---|---:|---|---:|---:|---:|---:|---:|",
     ]
     info_lines = []
-    for dt in (0.033, 0.01):
-        for label, noise, quant in SENSORS:
-            for told in (False, True):
-                if told and noise == 0.0 and quant == 0.0:
-                    continue
-                r = arm_run(dt, noise, quant, told)
-                ev = " ".join(f"{k}{t}s/k{c}" for k, t, c in r["events"][:4])
-                ev += " …" if len(r["events"]) > 4 else ""
-                lines.append(
-                    f"| {dt * 1000:.0f} ms | {label} | {'noise given' if told else 'defaults'} | "
-                    f"{_fmt(r['first'], 2, ' s')} | {ev or 'none'} | {r['count']} | "
-                    f"{_fmt(r['angle'], 1, '°')} | {r['theta3']:.3f} | {r['rms']:.1f} px | "
-                    f"{r['noise_est']:.3f} px |"
-                )
-                if not told and noise > 0.0:
-                    need = (3.0 * math.sqrt(2 * 8) * noise / (0.2 * 80.0)) ** 2
-                    info_lines.append(
-                        f"| {dt * 1000:.0f} ms | {label} | {r['info_median']:.1e} | "
-                        f"{r['info_p95']:.1e} | {need:.1e} |"
-                    )
-                print(lines[-1], flush=True)
+    noise_of = {label: noise for label, noise, _ in SENSORS}
+    for r in rows:
+        dt, label = r["dt"], r["sensor"]
+        ev = " ".join(f"{k}{t}s/k{c}" for k, t, c in r["events"][:4])
+        ev += " …" if len(r["events"]) > 4 else ""
+        lines.append(
+            f"| {dt * 1000:.0f} ms | {label} | {'noise given' if r['told'] else 'defaults'} | "
+            f"{_fmt(r['first'], 2, ' s')} | {ev or 'none'} | {r['count']} | "
+            f"{_fmt(r['angle'], 1, '°')} | {r['theta3']:.3f} | {r['rms']:.1f} px | "
+            f"{r['noise_est']:.3f} px |"
+        )
+        noise = noise_of[label]
+        if not r["told"] and noise > 0.0:
+            need = (3.0 * math.sqrt(2 * 8) * noise / (0.2 * 80.0)) ** 2
+            info_lines.append(
+                f"| {dt * 1000:.0f} ms | {label} | {r['info_median']:.1e} | "
+                f"{r['info_p95']:.1e} | {need:.1e} |"
+            )
     info = [
         "",
         "Excitation along the true null direction n that the arm's closed loop gives the "
@@ -143,7 +182,9 @@ def arm_table() -> str:
     return "\n".join(lines + info)
 
 
-def linear_table() -> str:
+def linear_table(dts: Sequence[float] = (0.033, 0.01), seeds: int = 4) -> str:
+    """The linear plant in the loop of tests/test_estimation_noise.py (in this process:
+    not a scenario, and fast)."""
     sys.path.insert(0, str(ROOT / "tests"))
     from test_estimation_detect import J0_PAPER, J_PAPER, max_angle_deg, null_space
     from test_estimation_noise import SENSORS as LIN
@@ -154,9 +195,9 @@ def linear_table() -> str:
         "|---|---|---:|---:|---:|---|---:|",
     ]
     ns = null_space(J_PAPER)
-    for dt in (0.033, 0.01):
+    for dt in dts:
         for label, (noise, quant) in LIN.items():
-            for seed in range(4):
+            for seed in range(seeds):
                 est = JacobianEstimator(
                     J0_PAPER,
                     rho=0.8,
@@ -195,17 +236,16 @@ def step_timer(noisy: bool) -> Any:
     return step
 
 
-def main() -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    arm = arm_table()
-    lin = linear_table()
-    notes = (
-        "**The paper's arm** (case 2 of `tasks/paper_4dof.py`, 20 s instead of 50, "
+def _notes(arm: str, lin: str, how: str, duration: float) -> str:
+    """The section's notes: the arm's tables, the history, the linear plant's table."""
+    return (
+        f"**The paper's arm** (case 2 of `tasks/paper_4dof.py`, {duration:g} s instead of 50, "
         "gap detector, its probe 0.05 rad/s): *defaults* = the scenario as it is "
-        "(noise estimated online); *noise given* = its estimator replaced by the same "
-        "one with `noise_px` = the sensor's σ (√(σ² + step²/12) for the grid). Angle: "
+        "(noise estimated online); *noise given* = its estimator told the sensor's σ "
+        "(`estimator_noise_px` = √(σ² + step²/12) for the grid). Angle: "
         "largest principal angle to the true null space at the end. Events: d/r = "
-        "detect/release at time, k directions.\n\n"
+        "detect/release at time, k directions. "
+        f"Through `sparedof.sweep` (benchmarks/sweep_study.py): {how}.\n\n"
         + arm
         + "\n\nBefore this work (commit 76648c1, same runs): 33 ms: 0.1 px detected at "
         "11.7 s, released at 14.2 s; 0.2 px three directions at 6.4 s (RMS 148 px); "
@@ -225,7 +265,36 @@ def main() -> None:
         "n = 4 and 7 (18.9 → 27.9 µs at n = 7), +15 µs at n = 56 (53 → 68 µs): the error "
         "covariance C, the noise sample and its median."
     )
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help=f"33 ms, {QUICK}, {QUICK_S:g} s")
+    ap.add_argument("--record", action="store_true", help="write benchmarks/RESULTS.md")
+    add_arguments(ap)
+    args = ap.parse_args(argv)
+    if args.record:
+        os.environ["SPAREDOF_BENCH_RECORD"] = "1"
+    if args.quick:
+        os.environ["SPAREDOF_BENCH_QUICK"] = "1"  # the harness's short timings
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    fast = quick()
+    dts = (0.033,) if fast else (0.033, 0.01)
+    sensors = [s for s in SENSORS if s[0] in QUICK] if fast else SENSORS
+    duration = QUICK_S if fast else DURATION_S
+    jobs = arm_jobs(dts, sensors, duration)
+    t0 = time.perf_counter()
+    how = {"scheduler": args.scheduler, "workers": args.workers, "resume": args.resume}
+    results = run_study(jobs, out_folder(args, "noise"), name="noise", **how)
+    wall = time.perf_counter() - t0
+    arm = arm_table(arm_runs(results))
+    print(arm, flush=True)
+    lin = linear_table(dts, 1 if fast else 4)
+    runs = sum(len(r.rows) for r in results.values())
+    where = args.scheduler or f"{args.workers or os.cpu_count()} local workers"
+    notes = _notes(arm, lin, f"{runs} runs, {wall:.0f} s wall on {where}", duration)
     bench = Bench("noise", "Estimator under noise: detection with camera noise", notes)
+    bench.add("the arm's runs, through the sweep (wall)", wall, group="study", note=f"{runs} runs")
     bench.time(
         "UD + gap detector, noise-free data",
         step_timer(False),

@@ -19,6 +19,10 @@ already complete. At the end: ``OUT/sweep.csv`` (and ``sweep.parquet`` with
 pyarrow), ``OUT/sweep.md`` (grouped by the grid parameters: counts and medians),
 ``OUT/sweep.png`` (``metric`` against the first grid parameter). The layout and the
 statuses: :mod:`sparedof.sweep.store`; the engine: :mod:`sparedof.sweep.engine`.
+
+A study that needs more of each run than its summary (something read from the run's
+objects while it runs, from its log after) passes ``measure``: see
+:mod:`sparedof.sweep.worker`; its values are the table's ``measure.*`` columns.
 """
 
 from __future__ import annotations
@@ -34,9 +38,11 @@ from sparedof.sweep.engine import SweepEngineError, cluster_client, run_points
 from sparedof.sweep.points import Point, expand, parse_grid, parse_seeds
 from sparedof.sweep.progress import SweepProgress
 from sparedof.sweep.store import SweepStore, to_json
+from sparedof.sweep.worker import Measure
 
 __all__ = [
     "OUTCOMES",
+    "Measure",
     "SweepEngineError",
     "SweepResult",
     "parse_grid",
@@ -88,6 +94,22 @@ def _grid_values(grid: Mapping[str, Any] | Sequence[str] | None) -> dict[str, li
     if isinstance(grid, Mapping):
         return {str(k): list(v) if not isinstance(v, str) else [v] for k, v in grid.items()}
     return dict(parse_grid(list(grid)))
+
+
+def measure_name(measure: Measure | None) -> str | None:
+    """``module:qualified name`` of a measure (part of the points' ids), None for None.
+
+    Raises:
+        ScenarioError: ``measure`` is not callable.
+    """
+    from sparedof.errors import ScenarioError
+
+    if measure is None:
+        return None
+    if not callable(measure):
+        raise ScenarioError(f"measure must be a function measure(run, parameters), got {measure!r}")
+    module = getattr(measure, "__module__", None) or type(measure).__module__
+    return f"{module}:{getattr(measure, '__qualname__', type(measure).__qualname__)}"
 
 
 def _record(path: Path, sf: Any, point: Point, outcome: dict[str, Any]) -> dict[str, Any]:
@@ -156,6 +178,7 @@ def run_sweep(
     metric: str = "rms_image_error_px",
     client: Any = None,
     connect_timeout_s: float = 30.0,
+    measure: Measure | None = None,
 ) -> SweepResult:
     """Run a scenario file over a grid and seeds; see the module docstring.
 
@@ -173,9 +196,13 @@ def run_sweep(
         metric: the summary column of the figure (and the first median of sweep.md).
         client: an open ``distributed.Client`` to use (then scheduler/workers unused).
         connect_timeout_s: how long to wait for ``scheduler`` to answer, s.
+        measure: ``measure(run, parameters)`` -> ``finish(log)`` -> dict, run on the
+            workers for every run (:mod:`sparedof.sweep.worker`); a module-level
+            function the workers can import. Its name is part of the points' ids.
 
     Raises:
-        ScenarioError, ParameterNotFound: the file, a grid or fixed parameter, a value.
+        ScenarioError, ParameterNotFound: the file, a grid or fixed parameter, a value,
+            a ``measure`` that is not callable.
         SweepEngineError: the cluster cannot be started or reached.
     """
     from sparedof.scenario import load_scenario
@@ -189,15 +216,18 @@ def run_sweep(
     path = Path(file).resolve()
     sf = load_scenario(path)
     grid_values = _grid_values(grid)
-    seed_list = parse_seeds(seeds) if isinstance(seeds, str) else seeds
-    points = expand(sf, grid_values, params, None if seed_list is None else list(seed_list))
+    given = parse_seeds(seeds) if isinstance(seeds, str) else seeds
+    seed_list = None if given is None else list(given)
+    tag = measure_name(measure)
+    points = expand(sf, grid_values, params, seed_list, tag)
     store = SweepStore(out)
     manifest = {
         "scenario": sf.name,
         "file": str(path),
         "grid": grid_values,
         "parameters": dict(params or {}),
-        "seeds": None if seed_list is None else list(seed_list),
+        "seeds": seed_list,
+        "measure": tag,
         "points": [p.id for p in points],
     }
     store.write_text("sweep.json", to_json(manifest))
@@ -213,10 +243,10 @@ def run_sweep(
             progress.update(record["status"] == "ok")
 
         if client is not None:
-            ran = run_points(client, str(path), todo, store, finish, keep_logs, done)
+            ran = run_points(client, str(path), todo, store, finish, keep_logs, done, measure)
         else:
             with cluster_client(scheduler, workers, quiet, connect_timeout_s) as own:
-                ran = run_points(own, str(path), todo, store, finish, keep_logs, done)
+                ran = run_points(own, str(path), todo, store, finish, keep_logs, done, measure)
     progress.close()
     records, rows, files = _finish(store, path, sf, points, list(grid_values), metric)
     failed = sum(1 for r in rows if r.get("status") != "ok")

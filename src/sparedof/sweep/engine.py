@@ -24,7 +24,7 @@ from typing import Any
 from sparedof.errors import SparedofError
 from sparedof.sweep.points import Point
 from sparedof.sweep.store import SweepStore
-from sparedof.sweep.worker import run_point
+from sparedof.sweep.worker import Measure, run_point
 
 __all__ = ["SweepEngineError", "cluster_client", "run_points"]
 
@@ -131,18 +131,25 @@ def run_points(
     finish: Callable[[Point, dict[str, Any]], dict[str, Any]],
     keep_logs: bool = False,
     on_done: Callable[[dict[str, Any]], None] | None = None,
+    measure: Measure | None = None,
 ) -> int:
     """Submit ``points`` to ``client``, write each record as it arrives; returns how many.
 
     ``finish(point, outcome)`` turns a worker's outcome into the record to store (it
-    adds the point's parameters); ``on_done(record)`` is called after each write.
+    adds the point's parameters); ``on_done(record)`` is called after each write;
+    ``measure`` goes to every run (:mod:`sparedof.sweep.worker`).
     """
     from distributed import as_completed
 
     futures = {}
     for point in points:
         fut = client.submit(
-            run_point, path, point.parameters, keep_logs, key=f"sparedof-sweep-{point.id}"
+            run_point,
+            path,
+            point.parameters,
+            keep_logs,
+            measure,
+            key=f"sparedof-sweep-{point.id}",
         )
         futures[fut.key] = (fut, point)
     count = 0

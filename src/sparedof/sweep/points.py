@@ -3,8 +3,9 @@
 A point is one ``sparedof run`` of the scenario: the fixed ``--param`` values, one
 value of every ``--grid`` parameter and one seed, resolved against the scenario's
 declared ``PARAMETERS`` (so ``0.10`` and ``0.1`` are the same point). Its id is a
-hash of the scenario's name and the resolved parameters, so a re-run of the same
-sweep finds the points it already has, whatever order the grid was given in.
+hash of the scenario's name and the resolved parameters (and of the name of the
+sweep's ``measure``, when it has one), so a re-run of the same sweep finds the
+points it already has, whatever order the grid was given in.
 """
 
 from __future__ import annotations
@@ -90,10 +91,14 @@ def parse_seeds(text: str | None) -> list[int] | None:
     return list(dict.fromkeys(seeds))
 
 
-def point_id(scenario: str, parameters: Mapping[str, Any]) -> str:
-    """``r-`` and 16 hex digits of a SHA-256 of the scenario name and its parameters."""
+def point_id(scenario: str, parameters: Mapping[str, Any], measure: str | None = None) -> str:
+    """``r-`` and 16 hex digits of a SHA-256 of the scenario name and its parameters
+    (and ``measure``, the name of what the runs measure beyond the summary, if any)."""
+    key: dict[str, Any] = {"scenario": scenario, "parameters": dict(parameters)}
+    if measure is not None:
+        key["measure"] = measure
     blob = json.dumps(
-        {"scenario": scenario, "parameters": dict(parameters)},
+        key,
         sort_keys=True,
         default=str,
         separators=(",", ":"),
@@ -106,6 +111,7 @@ def expand(
     grid: Mapping[str, Sequence[Any]],
     fixed: Mapping[str, Any] | None = None,
     seeds: Sequence[int] | None = None,
+    measure: str | None = None,
 ) -> list[Point]:
     """Every point of the sweep, in grid order (first parameter slowest), seeds last.
 
@@ -114,6 +120,7 @@ def expand(
         grid: ``{name: values}`` (strings are parsed like ``--param``).
         fixed: ``{name: value}`` applied to every point.
         seeds: the ``seed`` parameter's values; None: the scenario's own.
+        measure: the name of the sweep's measure (part of the ids), or None.
 
     Raises:
         ParameterNotFound: a name (or ``seed``, when seeds are given) is not declared.
@@ -135,7 +142,7 @@ def expand(
             if seed is not None:
                 overrides["seed"] = seed
             params = scenario_file.resolve(overrides)
-            pid = point_id(scenario_file.name, params)
+            pid = point_id(scenario_file.name, params, measure)
             if pid in seen:  # e.g. --grid x=0.1,0.10
                 continue
             seen.add(pid)

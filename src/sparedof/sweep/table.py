@@ -5,7 +5,8 @@ Row columns, in order: ``point`` (the point's id), ``index``, ``status``, ``run`
 ``point_wall_time_s`` (the worker's time for the whole point, s), ``error``, then
 the scalar fields of the run's summary (what ``sparedof run --json`` writes):
 top-level ones under their names (``rms_image_error_px``, ``theta3_final`` ...),
-those of ``redundancy`` and ``report`` as ``redundancy.count``, ``report.x`` ....
+those of ``redundancy``, ``report`` and ``measure`` (what a sweep's measure added) as
+``redundancy.count``, ``report.x``, ``measure.x`` ....
 Lists and nested tables (events, tasks, parameters) are left out; they are in the
 run's record. A point that failed before it had a summary gives one row with an
 empty ``run``.
@@ -22,7 +23,7 @@ from typing import Any
 
 __all__ = ["flatten", "group_medians", "parquet_bytes", "to_csv", "to_markdown"]
 
-_NESTED = ("redundancy", "report")
+_NESTED = ("redundancy", "report", "measure")
 _LEFT_OUT = {"parameters", "tasks", "scenario", "description", "label", "primary_task"}
 
 
