@@ -303,7 +303,9 @@ def _repo_root() -> Path:
 
 BENCH_ABOUT_S = {
     "estimator": (220, 60),
-    "noise": (70, 70),
+    "faults": (200, 10),
+    "faults_joint": (15, 9),
+    "noise": (15, 8),
     "paper": (40, 8),
     "scaling": (60, 25),
     "stack": (120, 40),
