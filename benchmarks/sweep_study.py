@@ -119,7 +119,9 @@ def ok_records(
     printed (``[name] sub: point (status): error``) and left out."""
     for rec in result.records:
         if rec.get("status") != "ok":
-            status, error = rec.get("status"), rec.get("error")
+            status, error = rec.get("status"), str(rec.get("error"))
+            if "deserializ" in error:
+                error += " (do the workers import benchmarks? see benchmarks/sweep_study.py)"
             print(f"[{name}] {result.out}: {rec.get('id')} ({status}): {error}", flush=True)
             continue
         for run, summary in (rec.get("summary") or {}).items():
