@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from sparedof import errors
+from sparedof.estimation import CertifiedEstimator
 from sparedof.estimation.stuck_joints import StuckJointDetector
 from sparedof.resolve import Stack
 from sparedof.scenario import find_task_file, load_scenario
 from sparedof.sim import JointFault, JointRepair, Plant, Simulation
+from sparedof.subspace import largest_angle_deg, null_space
 from sparedof.tasks import LinearTask, Posture
 from sparedof.tasks.base import State
 from sparedof.tasks.joint_guard import JointGuard
@@ -141,3 +143,57 @@ def test_a_free_joint_sags_under_gravity_in_a_plain_simulation(arm4dof) -> None:
 def test_the_guard_refuses_an_estimator_it_cannot_pause() -> None:
     with pytest.raises(errors.ConfigurationError, match="pause_detection"):
         JointGuard(4, estimators=[object()])
+
+
+def _plant_rank3(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    U, _ = np.linalg.qr(rng.normal(size=(8, 8)))
+    V, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+    return U[:, :3] @ np.diag([1400.0, 1100.0, 600.0]) @ V[:, :3].T
+
+
+def _drive(est: CertifiedEstimator, J: np.ndarray, steps: int, seed: int, held: int = -1) -> None:
+    """Random motion plus the requested excitation on a linear plant; joint ``held`` braked."""
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        D, a = est.excitation_request()
+        step = 0.005 * rng.normal(size=J.shape[1])
+        if D.shape[1]:
+            step += D @ (a * rng.choice((-1.0, 1.0), size=D.shape[1]))
+        if held >= 0:
+            step[held] = 0.0
+        est.update(step, J @ step)
+
+
+def test_certified_estimator_pauses_its_detection_while_a_joint_is_held() -> None:
+    J = _plant_rank3(7)
+    est = CertifiedEstimator(np.zeros((8, 4)))
+    _drive(est, J, 300, 3)
+    N = est.redundant_directions.copy()
+    assert N.shape[1] == 1 and largest_angle_deg(N, null_space(J)) < 4.0
+    before = est.excitation_request()
+    assert before[0].shape[1] > 0  # it keeps exciting the latched direction (maintain)
+    JointGuard(4, estimators=[est])  # accepted: it has pause_detection
+    est.pause_detection(True)
+    assert est.detection_paused
+    assert est.excitation_request()[0].shape == (4, 0)  # nothing asked of a held joint
+    np.testing.assert_array_equal(est.J, est.control.J)  # untruncated while paused
+    # the plant changes (rank 4) while joint 0 is held: no statement, the latch stays
+    J2 = J + 300.0 * np.outer(np.random.default_rng(0).normal(size=8) / 3, N[:, 0])
+    events = len(est.detections)
+    _drive(est, J2, 300, 4, held=0)
+    assert len(est.detections) == events
+    np.testing.assert_array_equal(est.redundant_directions, N)
+    est.pause_detection(False)
+    assert not est.detection_paused
+    np.testing.assert_array_equal(est.excitation_request()[0], before[0])
+    assert np.allclose(est.J @ N, 0.0)  # truncated again
+    _drive(est, J2, 300, 5)  # judged again on the arm as it is now: released
+    assert [e.kind for e in est.detections][events:][:1] == ["release"]
+
+
+def test_paper_arm_certified_detector_a_locked_joint_keeps_the_image_error() -> None:
+    out = _paper("joint2", detector="certified")
+    assert out["ratio"] <= 1.5  # 3.1 without pause_detection (excitation of the held joint)
+    assert out["held"][0]["joint"] == "joint2"
+    assert out["red"]["feasible"]

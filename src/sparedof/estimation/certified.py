@@ -255,6 +255,8 @@ class CertifiedEstimator:
 
     # ------------------------------------------------------------------ the check
     def _check(self) -> None:
+        if self._paused:  # pause_detection: no statement while a joint is held
+            return
         fits = self.fits()
         if not fits:
             return
@@ -458,7 +460,7 @@ class CertifiedEstimator:
         if c is None:
             Jr = self._control.J
             N = self._N
-            c = Jr - (Jr @ N) @ N.T if N.shape[1] else np.array(Jr)
+            c = Jr - (Jr @ N) @ N.T if N.shape[1] and not self._paused else np.array(Jr)
             c.flags.writeable = False
             self._Jc = c
         return c
@@ -538,6 +540,41 @@ class CertifiedEstimator:
     def shape(self) -> tuple[int, int]:
         """(m, n)."""
         return self._m, self._n
+
+    # ------------------------------------------------------------ joint faults
+    _paused = False  # pause_detection's state (class defaults: never paused)
+    _held_request: tuple[np.ndarray, np.ndarray] | None = None
+
+    def pause_detection(self, paused: bool) -> None:
+        """Pause (True) or resume (False) the detection; Ĵ and the evidence go on learning.
+
+        The contract of :meth:`JacobianEstimator.pause_detection
+        <sparedof.estimation.JacobianEstimator.pause_detection>`, for
+        ``sparedof.tasks.JointGuard``: while a joint is held the motion lacks its
+        direction, so no statement is made about the changed arm. Paused: no check
+        runs (nothing is detected, renewed or released: the latched N stays, the
+        stack keeps of it only what lies in the joints left), :attr:`J` is the
+        untruncated control estimate (a direction near N may now be needed by the
+        task), and no excitation is requested (it would ask for motion along the
+        held joint). The pairs still enter the window. Resumed: the request made
+        before the pause is restored, and the next check judges the latch as usual
+        (at once if the plant moved ``stale`` rad meanwhile). docs/notes/joint-faults.md.
+        """
+        paused = bool(paused)
+        if paused == self._paused:
+            return
+        self._paused = paused
+        if paused:
+            self._held_request = self._request
+            self._request = (np.zeros((self._n, 0)), np.zeros(0))
+        elif self._held_request is not None:
+            self._request, self._held_request = self._held_request, None
+        self._Jc = self._svc = None
+
+    @property
+    def detection_paused(self) -> bool:
+        """True while :meth:`pause_detection` holds the detection."""
+        return self._paused
 
     def copy(self) -> CertifiedEstimator:
         """An independent deep copy."""

@@ -38,7 +38,8 @@ class JointGuard(Task):
         probe: velocity of the alternating probe on a stuck joint, rad/s | m/s (0: none,
             then a stuck joint is never taken back).
         estimators: estimators whose detection pauses while a joint is held (their
-            ``pause_detection(bool)``, e.g. the servo's ``JacobianEstimator``).
+            ``pause_detection(bool)``: the servo's ``JacobianEstimator`` or
+            ``CertifiedEstimator``, ``servo.estimator``).
         v_max: (n,) rated speeds, rad/s | m/s, to which a command is clipped before it
             is compared with the motion (default: the robot's; none for an n).
         name: task name.
@@ -96,7 +97,7 @@ class JointGuard(Task):
             if not callable(getattr(est, "pause_detection", None)):
                 raise ConfigurationError(
                     f"{name}: estimator {type(est).__name__} has no pause_detection(bool); "
-                    "give only estimators that do (a JacobianEstimator)"
+                    "give only estimators that do (a JacobianEstimator or CertifiedEstimator)"
                 )
 
     @property
