@@ -7,12 +7,6 @@ the redundancy with second subtask controller, and so on."
 The stack, top to bottom (joint limits throughout: hard QP bounds with
 ``solver=qp``, avoidance and saturation with ``pinv``):
 
-0. ``probe`` (only while identifying): a multisine joint velocity that excites every
-   joint direction. Unknown is not redundant: with a 4×7 prior Ĵ(0), three joint
-   directions are never moved by level 1's own command, so its estimator cannot
-   tell them from redundant ones and its detector keeps them (reports them as
-   unknown). The probe makes them known. While it runs (``probe_time`` s), the
-   servos are switched off but keep learning from the motion.
 1. ``hand``: an adaptive visual servo on a point of the hand (4 features, two fixed
    cameras), tracking a small circle. Rank 3: it should find 7 − 3 = 4 redundant
    directions by itself.
@@ -24,8 +18,7 @@ The stack, top to bottom (joint limits throughout: hard QP bounds with
    swing about it), so it finds its own redundancy within that space: 2 directions.
 3. ``posture``: a posture task (elbow up, wrist centred, near the start otherwise)
    in the 2 directions that are left, with a small multisine beside it in the same
-   level (``dither``): persistent excitation of what is spared, without which the
-   estimators' P winds up along their null spaces and the latched directions drift.
+   level (``dither``): persistent excitation of what is spared.
 
 The cascade of dimensions is 7 → 4 → 2 → 0. A recorder at the bottom of the stack
 (``cascade``, zero Jacobian: it commands nothing) logs, at every step, the free
@@ -33,8 +26,22 @@ space each level leaves and the angle between each adaptive level's detected nul
 space and the true one from Pinocchio *within the space the level was given*
 (ground truth is read for this report only; no controller sees it).
 
+Estimators (``detector``):
+
+- ``certified`` (default): the library's defaults, as in ``tasks/urdf_swap.py``: each
+  servo's ``CertifiedEstimator`` starts from no prior (Ĵ(0) = 0) and identifies its
+  Jacobian by small exploratory motions first (the targets hold still meanwhile,
+  ``probe``), then spares only what its evidence certifies. ``prior``, ``rho``,
+  ``P0`` and ``d_max`` default to the library's values. What it finds today (level 1
+  mostly nothing, level 2 nothing) and why: docs/notes/discovery.md, "Defaults".
+- ``gap``: the gap detector with the settings this scenario was tuned with (a
+  ``probe`` level that excites every joint for ``probe_time`` s while the servos are
+  off, ``gap``, ``release_ratio``, ``track_gap``, and :data:`GAP_TUNED`), kept to
+  compare: it finds 7 → 4 → 2 → 0 noise-free.
+
     sparedof run tasks/panda_cascade.py --out out/cascade           # pinv and qp
-    sparedof run tasks/panda_cascade.py --param solver=qp --param probe=false
+    sparedof run tasks/panda_cascade.py --param detector=gap --param prior=1000 \\
+        --param rho=0.8 --param d_max=1e7                           # the tuned gap detector
 """
 
 from __future__ import annotations
@@ -48,9 +55,9 @@ from sparedof.scenario import Param, Run, Scenario
 from sparedof.tasks.base import State, Task
 
 DESCRIPTION = (
-    "Franka Panda, 3-level cascade of sub-controllers: adaptive hand servo (finds 4 "
-    "redundant directions), second adaptive hand servo in what it spares (finds 2), "
-    "posture in the rest; joint limits throughout."
+    "Franka Panda, 3-level cascade of sub-controllers: adaptive hand servo (4 redundant "
+    "directions to find), second adaptive hand servo in what it spares (2), posture in "
+    "the rest; joint limits throughout; the library's default estimators."
 )
 
 PARAMETERS: dict[str, Any] = {
@@ -58,17 +65,22 @@ PARAMETERS: dict[str, Any] = {
     "qp_solver": Param("osqp", "", "the QP solver of qpsolvers used by qp"),
     "dt": Param(0.02, "s", "control and camera period", low=1e-4, high=1.0),
     "duration": Param(20.0, "s", "simulated time (4 turns of the circle after the probe)", low=0.0),
-    "probe": Param(True, "", "identification phase: excite every joint direction first"),
-    "probe_time": Param(1.0, "s", "length of that phase (the servos are off, but learn)", low=0.0),
-    "probe_amplitude": Param(0.3, "rad/s", "probe speed per joint", low=0.0),
-    "probe_frequency": Param(3.0, "Hz", "lowest frequency of the probe's multisine", low=0.0),
-    "prior": Param(1000.0, "px/rad", "initial estimate Ĵ(0) = prior · [I₄ 0]"),
-    "rho": Param(0.8, "", "forgetting factor", low=0.0, high=1.0),
+    "detector": Param("certified", "", "certified: the library's defaults; gap: the earlier "
+                      "tuned gap detector", choices=("certified", "gap")),
+    "probe": Param(True, "", "identification phase first (the targets hold still meanwhile)"),
+    "probe_time": Param(1.0, "s", "gap only: length of that phase (the servos are off, but learn)",
+                        low=0.0),
+    "probe_amplitude": Param(0.3, "rad/s", "gap only: probe speed per joint", low=0.0),
+    "probe_frequency": Param(3.0, "Hz", "lowest frequency of the dither's (and probe's) multisine",
+                             low=0.0),
+    "prior": Param(0.0, "px/rad", "initial estimate Ĵ(0) = prior · [I₄ 0] (0: none, identify)"),
+    "rho": Param(0.95, "", "forgetting factor of the control estimate", low=0.0, high=1.0),
     "P0": Param(1e4, "rad⁻²", "initial covariance P(0) = P0 · I", low=0.0),
-    "d_max": Param(1e7, "rad⁻²", "clamp of the UD pivots", low=0.0),
-    "gap": Param(0.05, "", "gap detector threshold σ_{r+1}/σ_r", low=0.0, high=1.0),
-    "release_ratio": Param(1.0, "", "detector release threshold (estimation.detectors)", low=0.0),
-    "track_gap": Param(0.3, "", "re-estimate latched directions while σ_{r+1}/σ_r < this", low=0.0),
+    "d_max": Param(0.0, "rad⁻²", "clamp of the UD pivots (0: the library's)", low=0.0),
+    "gap": Param(0.05, "", "gap only: threshold σ_{r+1}/σ_r", low=0.0, high=1.0),
+    "release_ratio": Param(1.0, "", "gap only: release threshold (estimation.detectors)", low=0.0),
+    "track_gap": Param(0.3, "", "gap only: re-estimate latched directions while σ_{r+1}/σ_r < "
+                       "this", low=0.0),
     "intersect_deg": Param(10.0, "deg", "tolerance of span(Z1) ∩ span(N2)", low=0.0),
     "gain": Param(5.0, "1/s", "level 1 gain (10: half the lag, twice the scatter)", low=0.0),
     "gain2": Param(10.0, "1/s", "level 2 gain", low=0.0),
@@ -84,6 +96,11 @@ PARAMETERS: dict[str, Any] = {
     "seed": Param(0, "", "seed of the camera noise"),
     "feedforward": Param(False, "", "feed the targets' image velocity forward (tuned without)"),
 }  # fmt: skip
+
+#: the settings besides ``detector=gap`` the earlier version of this scenario was tuned
+#: with (its other gap-only parameters keep their defaults); the library's defaults
+#: are the others
+GAP_TUNED: dict[str, Any] = {"detector": "gap", "prior": 1000.0, "rho": 0.8, "d_max": 1e7}
 
 HAND, HAND2, POSTURE, MONITOR = "hand", "hand2", "posture", "cascade"
 FRAME = "panda_hand_tcp"
@@ -228,19 +245,58 @@ class CascadeRecorder(Task):
         return {k: v.copy() for k, v in self._out.items()}
 
 
-def _build_run(params: dict[str, Any], solver: str) -> Run:
-    from sparedof.estimation import JacobianEstimator
-    from sparedof.features import FramePoints, ImageFeatures, ImageTarget
+def _estimator(params: dict[str, Any], n: int, hold: float) -> Any:
+    """One servo's estimator: the library's defaults, or the earlier tuned gap detector.
+
+    ``detector=certified`` (default): a ``CertifiedEstimator`` with ``prior`` (0: none,
+    so the servo identifies its Jacobian first), ``rho``, ``P0`` and ``d_max`` (0: the
+    library's), whose defaults here are the library's. ``detector=gap``: the gap
+    detector with ``gap``, ``release_ratio``, ``track_gap`` (the earlier version of
+    this scenario; it also needed ``prior=1000 rho=0.8 d_max=1e7``).
+    """
+    from sparedof.estimation import CertifiedEstimator, JacobianEstimator
+
+    prior = np.hstack([params["prior"] * np.eye(4), np.zeros((4, n - 4))])
+    d_max = params["d_max"] or None
+    if params["detector"] == "certified":
+        return CertifiedEstimator(
+            prior, rho=params["rho"], P0=params["P0"] * np.eye(n), d_max=d_max
+        )
+    return JacobianEstimator(
+        prior,
+        noise_px=params["noise_px"],  # the simulated camera's noise, known here
+        rho=params["rho"],
+        P0=params["P0"] * np.eye(n),
+        detector="gap",
+        d_max=d_max,
+        gap=params["gap"],
+        release_ratio=params["release_ratio"],
+        track_gap=params["track_gap"],
+        min_steps=round(hold / params["dt"]) + 50,
+    )
+
+
+def _hold(params: dict[str, Any], n: int) -> float:
+    """How long the targets hold still at the start, s: the identification phase.
+
+    Certified: the servos' own identification (the shortest evidence window, 6 n + 8
+    pairs, plus 2 steps) when ``probe`` (else the targets move at once); gap: the
+    probe's ``probe_time``.
+    """
+    if not params["probe"]:
+        return 0.0
+    if params["detector"] == "gap":
+        return float(params["probe_time"])
+    pairs = _estimator(params, n, 0.0).identification_pairs
+    return (pairs + 2) * params["dt"] if pairs else 0.0
+
+
+def _targets(robot: Any, params: dict[str, Any], hold: float) -> dict[str, Any]:
+    """The cameras, the two hand points' features and their paths (held for ``hold`` s)."""
+    from sparedof.features import FramePoints, ImageFeatures
     from sparedof.placement import place_stereo
-    from sparedof.resolve import Level, Stack
-    from sparedof.robot import Robot
-    from sparedof.sim import FeatureSensor, Simulation, TaskSwitch, TaskTruth
-    from sparedof.tasks import AdaptiveVisualServo, JointLimits, Posture, Switchable
-    from sparedof.tasks.probe import Probe
     from sparedof.trajectories import Circle
 
-    robot = Robot.load("panda")
-    n = robot.nv
     offsets = ((0.0, params["bar"], 0.0), (0.0, -params["bar"], 0.0))
     q0 = np.array(Q0)
     p1, p2 = (robot.frame_position(q0, FRAME, o) for o in offsets)
@@ -253,7 +309,6 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         cycles=1000.0,
         normal=(1.0, 0.0, 0.0),
     )
-    hold = params["probe_time"] if params["probe"] else 0.0
     path = HeldPath(circle, hold)
     ring = circle.sample(64)
     placement = place_stereo(
@@ -267,76 +322,94 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
     )
     cams = placement.cameras
     feats = [ImageFeatures(cams, FramePoints(robot, FRAME, [o])) for o in offsets]
-    prior = np.hstack([params["prior"] * np.eye(4), np.zeros((4, n - 4))])
-    min_steps = round(hold / params["dt"]) + 50
-
-    def estimator() -> Any:
-        return JacobianEstimator(
-            prior,
-            noise_px=params["noise_px"],  # the simulated camera's noise, known here
-            rho=params["rho"],
-            P0=params["P0"] * np.eye(n),
-            detector="gap",
-            d_max=params["d_max"],
-            gap=params["gap"],
-            release_ratio=params["release_ratio"],
-            track_gap=params["track_gap"],
-            min_steps=min_steps,
-        )
-
     # the second point's target: carried by the circle, and swung about the vertical
     # through the first point by ±sweep (the crossbar turns): level 2 has work to do
     path2 = SweptPath(path, p2 - p1, params["sweep_deg"], params["sweep_period"], hold)
-    servos = []
-    truth = []
-    for i, (name, gain, p, f, pth) in enumerate(
-        (
-            (HAND, params["gain"], p1, feats[0], path),
-            (HAND2, params["gain2"], p2, feats[1], path2),
-        )
-    ):
+    return {
+        "q0": q0, "points": (p1, p2), "paths": (path, path2), "features": feats,
+        "cameras": cams, "placement": placement, "ring": ring,
+    }  # fmt: skip
+
+
+def _servos(params: dict[str, Any], n: int, rig: dict[str, Any], hold: float) -> tuple[Any, Any]:
+    """The two adaptive hand servos (levels 1 and 2) and their TaskTruth (report only)."""
+    from sparedof.features import ImageTarget
+    from sparedof.sim import FeatureSensor, TaskTruth
+    from sparedof.tasks import AdaptiveVisualServo
+
+    servos, truth = [], []
+    levels = ((HAND, params["gain"]), (HAND2, params["gain2"]))
+    for i, (name, gain) in enumerate(levels):
+        f = rig["features"][i]
         sensor = FeatureSensor(f, noise_px=params["noise_px"], seed=params["seed"] + i)
-        target = ImageTarget(cams, [p], pth)
+        target = ImageTarget(rig["cameras"], [rig["points"][i]], rig["paths"][i])
         truth.append(TaskTruth(name, f, target))
         servos.append(
             AdaptiveVisualServo(
                 sensor,
                 target,
-                estimator(),
+                _estimator(params, n, hold),
                 gain=gain,
                 damping=params["damping"],
+                seed=params["seed"] + 10 * i,
                 name=name,
                 feedforward=params["feedforward"],
             )
         )
+    return servos, truth
+
+
+def _levels(params: dict[str, Any], robot: Any, servos: list[Any], hold: float) -> tuple[Any, Any]:
+    """The stack's levels above the recorder, and the events that switch them on."""
+    from sparedof.resolve import Level
+    from sparedof.sim import TaskSwitch
+    from sparedof.tasks import Posture, Switchable
+    from sparedof.tasks.probe import Probe
+
+    gap = params["detector"] == "gap"
     posture = Posture(robot, np.array(POSTURE_GOAL), gain=params["posture_gain"], name=POSTURE)
-    recorder = CascadeRecorder(n, [(HAND, feats[0]), (HAND2, feats[1]), (POSTURE, None)])
-    levels: list[Any] = [Switchable(t, on=not params["probe"]) for t in (*servos, posture)]
+    switched = gap and hold > 0  # the gap servos wait for the probe, learning meanwhile
+    levels: list[Any] = [Switchable(t, on=not switched) for t in (*servos, posture)]
     if params["dither"] > 0:
         # persistent excitation in what is left: the posture's level also asks for a
         # small multisine, so the estimators keep seeing that motion along their null
-        # spaces does nothing (without it P winds up there and the estimates drift)
+        # spaces does nothing
         dither = Probe.dither(
             servos[0].estimator,
             params["dither"],
             params["probe_frequency"],
             seed=params["seed"] + 1,
         )
-        levels[-1] = Level([levels[-1], Switchable(dither, on=not params["probe"])], name=POSTURE)
-    events = []
-    if params["probe"]:
-        probe = Probe(
-            servos[0].estimator,
-            amplitude=params["probe_amplitude"],
-            frequency=params["probe_frequency"],
-            directions="all",
-            duration=hold,
-            threshold=1e9,
-            seed=params["seed"],
-        )
-        levels.insert(0, probe)
-        names = (HAND, HAND2, POSTURE) + (("dither",) if params["dither"] > 0 else ())
-        events = [TaskSwitch(hold, name) for name in names]
+        levels[-1] = Level([levels[-1], Switchable(dither, on=not switched)], name=POSTURE)
+    if not switched:
+        return levels, []
+    probe = Probe(
+        servos[0].estimator,
+        amplitude=params["probe_amplitude"],
+        frequency=params["probe_frequency"],
+        directions="all",
+        duration=hold,
+        threshold=1e9,
+        seed=params["seed"],
+    )
+    names = (HAND, HAND2, POSTURE) + (("dither",) if params["dither"] > 0 else ())
+    return [probe, *levels], [TaskSwitch(hold, name) for name in names]
+
+
+def _build_run(params: dict[str, Any], solver: str) -> Run:
+    from sparedof.resolve import Stack
+    from sparedof.robot import Robot
+    from sparedof.sim import Simulation
+    from sparedof.tasks import JointLimits
+
+    robot = Robot.load("panda")
+    n = robot.nv
+    hold = _hold(params, n)
+    rig = _targets(robot, params, hold)
+    servos, truth = _servos(params, n, rig, hold)
+    levels, events = _levels(params, robot, servos, hold)
+    feats = rig["features"]
+    recorder = CascadeRecorder(n, [(HAND, feats[0]), (HAND2, feats[1]), (POSTURE, None)])
     # Stack keeps span(Z1) ∩ span(N2) within 0.08° by default: right for exact subspaces,
     # but two *estimated* null spaces, each a few degrees off, then share fewer
     # directions than the truth (level 2 would spare 1, not 2). The tolerance must be of
@@ -350,17 +423,18 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         qp_solver=params["qp_solver"],
     )
     recorder.stack = stack
+    ring = rig["ring"]
     sim = Simulation(
         robot,
         stack,
         dt=params["dt"],
-        q0=q0,
+        q0=rig["q0"],
         events=events,
         truth=truth,
         meta={
             "name": solver,
             "path": np.vstack([ring, ring[:1]]),
-            "cameras_placement": placement.describe(),
+            "cameras_placement": rig["placement"].describe(),
             "probe_time_s": hold,
         },
     )
@@ -368,7 +442,7 @@ def _build_run(params: dict[str, Any], solver: str) -> Run:
         name=solver,
         simulation=sim,
         duration=params["duration"],
-        description=f"Panda cascade, {solver}" + (", probe first" if hold else ", no probe"),
+        description=f"Panda cascade, {solver}" + (", identification first" if hold else ""),
         primary=HAND,
         after_s=hold + 1.0,
         label=solver,  # the column of the table is named as the file: pinv.npz

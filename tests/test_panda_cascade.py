@@ -1,4 +1,5 @@
-"""The Panda cascade (shortened): 7 → 4 → 2 → 0, both resolutions; unknown is not redundant."""
+"""The Panda cascade (shortened): on the library's defaults it spares nothing wrong; with the
+tuned gap detector 7 → 4 → 2 → 0, both resolutions; unknown is not redundant."""
 
 from __future__ import annotations
 
@@ -24,7 +25,8 @@ def cascade():
 
 @pytest.fixture(scope="module")
 def logs(cascade):
-    scenario = cascade.build({"duration": DURATION})
+    """The tuned gap detector (GAP_TUNED), both resolutions."""
+    scenario = cascade.build({"duration": DURATION, **cascade.module.GAP_TUNED})
     out = {}
     for run in scenario.runs:
         log = run.execute(progress=False)
@@ -87,7 +89,8 @@ def test_pinv_and_qp_agree_when_no_limit_binds(logs) -> None:
 
 def test_without_probe_unknown_directions_are_kept(cascade) -> None:
     """A 4×7 prior cannot drive 3 directions; the gate keeps them: level 1 spares only 1."""
-    (run,) = cascade.build({"duration": 4.0, "probe": False, "solver": "pinv"}).runs
+    params = {"duration": 4.0, "probe": False, "solver": "pinv", **cascade.module.GAP_TUNED}
+    (run,) = cascade.build(params).runs
     log = run.execute(progress=False)
     rep = cascade.module.cascade_report(log)
     hand = rep["levels"][0]
@@ -95,6 +98,31 @@ def test_without_probe_unknown_directions_are_kept(cascade) -> None:
     est = run.simulation.stack.task("hand").estimator
     assert est.unknown_directions.shape[1] + hand["count"] >= 4
     assert hand["angle_deg"] < 10.0  # what it does spare is truly redundant
+
+
+def test_on_the_library_defaults_nothing_wrong_is_spared(cascade) -> None:
+    """detector=certified (the default): each servo's estimator is the library's default
+    one (what AdaptiveVisualServo builds without J0); what is spared is within 5° of the
+    truth and never more than it (docs/notes/discovery.md, "Defaults", for what it finds)."""
+    from sparedof.estimation import CertifiedEstimator
+
+    (run,) = cascade.build({"duration": 4.0, "solver": "pinv"}).runs
+    stack = run.simulation.stack
+    reference = CertifiedEstimator(np.zeros((4, 7)))
+    for name in ("hand", "hand2"):
+        est = stack.task(name).estimator
+        assert isinstance(est, CertifiedEstimator) and est.identify
+        for key in ("window", "refresh", "resolution", "tilt", "keep_tilt", "confidence"):
+            assert getattr(est, key) == getattr(reference, key), key
+        for key in ("amplitude", "budget", "stale", "stale_along", "confirm", "min_fraction"):
+            assert getattr(est, key) == getattr(reference, key), key
+        assert est.control.rho == reference.control.rho
+        np.testing.assert_array_equal(est.control.P, reference.control.P)
+    log = run.execute(progress=False)
+    rec = log.tasks["cascade"]
+    latched = rec["count"][:, :2] > 0
+    assert np.all(rec["count"][:, :2] <= rec["true_count"][:, :2])
+    assert np.all(rec["angle"][:, :2][latched] < 5.0)
 
 
 def test_figure_and_printout(cascade, logs, tmp_path: Path) -> None:

@@ -92,9 +92,13 @@ class JacobianEstimator:
         covariance: ``"ud"`` (Bierman, default), ``"plain"`` (the symmetric
             reference, exact RLS) or ``"literal"`` (eq. 5 as printed, corrected;
             loses positiveness on long runs: shown, not used).
-        detector: None, ``"gap"``, ``"pivot"`` or a
+        detector: None (default): no detection, the bare estimate of eq. (4) (it
+            spares nothing: :attr:`redundant_directions` stays empty; this is the
+            control estimate :class:`~sparedof.estimation.CertifiedEstimator` wraps,
+            the library's recommended detection and ``AdaptiveVisualServo``'s
+            default); ``"gap"``, ``"pivot"`` or a
             :class:`~sparedof.estimation.detectors.Detector` object (copied: read
-            the estimator's own through :attr:`detector`).
+            the estimator's own through :attr:`detector`): detection on Ĵ itself.
         dead_zone: skip updates with |Δθ| ≤ dead_zone, rad (default 1e-6).
         d_max: clamp of each pivot (diagonal element for the matrix forms) after
             forgetting, rad⁻² (default 1e10 · max diag P0; ``inf`` disables it).
