@@ -16,15 +16,54 @@ def _blocks(lang: str) -> list[str]:
     return re.findall(rf"```{lang}\n(.*?)```", README, flags=re.S)
 
 
-def test_python_tour_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    (code,) = _blocks("python")
-    code = code.replace("duration=10.0", "duration=3.0")
+def _snippets() -> list[tuple[str, str | None]]:
+    """Each Python block of the README, with the text block that follows it (what it prints)
+    when the next block is one."""
+    blocks = re.findall(r"```(\w+)\n(.*?)```", README, flags=re.S)
+    out = []
+    for i, (lang, code) in enumerate(blocks):
+        if lang == "python":
+            following = blocks[i + 1] if i + 1 < len(blocks) else ("", "")
+            out.append((code, following[1] if following[0] == "text" else None))
+    return out
+
+
+def test_the_readme_has_its_snippets() -> None:
+    snippets = _snippets()
+    assert len(snippets) == 2  # the paper's stack, the Panda on the defaults
+    assert all(printed is not None for _, printed in snippets)
+
+
+@pytest.mark.parametrize("index", [0, 1], ids=["paper-stack", "panda-defaults"])
+def test_readme_snippet_prints_what_the_readme_says(
+    index: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Runs as written (full duration: a few seconds each), prints exactly the block after it."""
+    code, printed = _snippets()[index]
     monkeypatch.chdir(tmp_path)
-    namespace: dict[str, object] = {}
+    namespace: dict[str, object] = {"__name__": "__readme__"}
     exec(compile(code, "README.md", "exec"), namespace)
+    out = capsys.readouterr().out
+    assert [line.rstrip() for line in out.strip().splitlines()] == (
+        printed or ""
+    ).strip().splitlines()
     log = namespace["log"]
-    assert (tmp_path / "out" / "run.npz").is_file()
-    assert len(log.t) == round(3.0 / 0.033)  # type: ignore[attr-defined]
+    assert len(log.t) > 0  # type: ignore[attr-defined]
+    if index == 0:
+        assert (tmp_path / "out" / "run.npz").is_file()
+        assert len(log.t) == round(10.0 / 0.033)  # type: ignore[attr-defined]
+
+
+def test_the_paper_stack_snippet_is_the_paper_table() -> None:
+    """The snippet's detection time and θ₃ are those of the table (sparedof paper, case 2)."""
+    (_code, printed), _ = _snippets()
+    table = README[README.index("<!-- paper-table -->") : README.index("<!-- /paper-table -->")]
+    found = re.search(r"redundancy found at \(s\)\s+none\s+([0-9.]+)", table)
+    assert found is not None and f"t = {found.group(1)}" in (printed or "")
+    theta = re.search(r"final theta3 \(rad\).*\)\s+(-[0-9.]+) \(goal", table)
+    assert theta is not None
+    shown = re.search(r"theta3 at 10.0 s: (-[0-9.]+) rad", printed or "")
+    assert shown is not None and abs(float(shown.group(1)) - float(theta.group(1))) < 0.002
 
 
 def test_ci_runs_the_readme_commands() -> None:
