@@ -27,16 +27,17 @@ tip = robot.frame_position(q0, "tool")
 circle = sd.Circle(tip - (0.0, 0.05, 0.0), diameter=0.1, period=5.0, cycles=10)
 target = sd.ImageTarget(cams, points.positions(q0), circle)
 
-# the servo sees (Δθ, Δx) only: FeatureSensor is the simulated camera
+# the servo sees (Δθ, Δx) only: FeatureSensor is the simulated camera. The paper's settings,
+# as tasks/paper_4dof.py (`sparedof paper`): ρ = 0.8, P(0) = I, Ĵ(0) = 100·[I; I], its gap
+# detector and its law u = Ĵ⁺ K e (no feed-forward)
 estimator = sd.JacobianEstimator(100 * np.vstack([np.eye(4), np.eye(4)]), rho=0.8, detector="gap")
 servo = sd.AdaptiveVisualServo(
-    sd.FeatureSensor(features), target, estimator, gain=10.0, damping=20.0
+    sd.FeatureSensor(features), target, estimator, gain=10.0, feedforward=False
 )
-posture = sd.Posture(robot, {"joint3": -np.pi / 3}, gain=1.0)
-# beside the posture, a small multisine in what the servo spares keeps its estimator
-# seeing that motion there does nothing (persistent excitation: no drift, no release)
-dither = sd.Probe.dither(estimator, amplitude=0.05)
-stack = sd.Stack([servo, sd.Level([posture, dither])], limits=[sd.JointLimits(robot)])
+# a ±0.05 rad/s excitation of the posture on alternate steps keeps the estimator seeing
+# that motion along what it spares does nothing (docs/notes/excitation.md)
+posture = sd.AlternatingDither(sd.Posture(robot, {"joint3": -np.pi / 3}, gain=1.0), 0.05, 0.033)
+stack = sd.Stack([servo, posture], limits=[sd.JointLimits(robot)])
 
 log = sd.Simulation(robot, stack, dt=0.033, q0=q0).run(duration, progress=False)
 

@@ -40,7 +40,7 @@ def test_every_example_is_tested() -> None:
 
 def test_01_stack_from_scratch(tmp_path: Path) -> None:
     out = _run("01_stack_from_scratch.py", tmp_path=tmp_path, SPAREDOF_EXAMPLE_DURATION="4")
-    assert "servo: detect 1 direction(s)" in out
+    assert "servo: detect 1 direction(s) at t = 2.67 s" in out  # as sparedof paper, case 2
     assert "theta3" in out
 
 
