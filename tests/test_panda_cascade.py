@@ -101,23 +101,10 @@ def test_without_probe_unknown_directions_are_kept(cascade) -> None:
 
 
 def test_on_the_library_defaults_nothing_wrong_is_spared(cascade) -> None:
-    """detector=certified (the default): each servo's estimator is the library's default
-    one (what AdaptiveVisualServo builds without J0); what is spared is within 5° of the
-    truth and never more than it (docs/notes/discovery.md, "Defaults", for what it finds)."""
-    from sparedof.estimation import CertifiedEstimator
-
+    """detector=certified (the default; tests/test_defaults.py checks the estimators are the
+    library's): what is spared is within 5° of the truth and never more than it
+    (docs/notes/discovery.md, "Defaults", for how little it finds)."""
     (run,) = cascade.build({"duration": 4.0, "solver": "pinv"}).runs
-    stack = run.simulation.stack
-    reference = CertifiedEstimator(np.zeros((4, 7)))
-    for name in ("hand", "hand2"):
-        est = stack.task(name).estimator
-        assert isinstance(est, CertifiedEstimator) and est.identify
-        for key in ("window", "refresh", "resolution", "tilt", "keep_tilt", "confidence"):
-            assert getattr(est, key) == getattr(reference, key), key
-        for key in ("amplitude", "budget", "stale", "stale_along", "confirm", "min_fraction"):
-            assert getattr(est, key) == getattr(reference, key), key
-        assert est.control.rho == reference.control.rho
-        np.testing.assert_array_equal(est.control.P, reference.control.P)
     log = run.execute(progress=False)
     rec = log.tasks["cascade"]
     latched = rec["count"][:, :2] > 0
