@@ -534,7 +534,7 @@ def format_report(name: str, rep: dict[str, Any]) -> str:
         )
     if rep["rms_primary_probe_px"] is not None:
         lines.append(
-            f"  probe: {rep['probe_time_s']:.2f} s, primary error during it RMS "
+            f"  identification: {rep['probe_time_s']:.2f} s, primary error during it RMS "
             f"{rep['rms_primary_probe_px']:.1f} px, max {rep['max_primary_probe_px']:.1f} px"
         )
     return "\n".join(lines)
