@@ -102,14 +102,16 @@ def test_without_probe_unknown_directions_are_kept(cascade) -> None:
 
 def test_on_the_library_defaults_nothing_wrong_is_spared(cascade) -> None:
     """detector=certified (the default; tests/test_defaults.py checks the estimators are the
-    library's): what is spared is within 5° of the truth and never more than it
-    (docs/notes/discovery.md, "Defaults", for how little it finds)."""
+    library's): the hand level finds its 4 directions, and what is spared is never more
+    than the truth nor 10° from it (the issue's "wrong")."""
     (run,) = cascade.build({"duration": 4.0, "solver": "pinv"}).runs
     log = run.execute(progress=False)
     rec = log.tasks["cascade"]
     latched = rec["count"][:, :2] > 0
+    assert rec["count"][:, 0].max() == rec["true_count"][:, 0].max() == 4
     assert np.all(rec["count"][:, :2] <= rec["true_count"][:, :2])
-    assert np.all(rec["angle"][:, :2][latched] < 5.0)
+    assert np.all(rec["angle"][:, :2][latched] < 10.0)
+    assert np.median(rec["angle"][:, 0][latched[:, 0]]) < 3.0
 
 
 def test_figure_and_printout(cascade, logs, tmp_path: Path) -> None:
