@@ -77,7 +77,7 @@ class CertifiedEstimator:
         rho: forgetting factor of the control estimate (default 0.95).
         P0: (n, n) initial covariance of the control estimate, rad⁻² (default 1e4·I).
         covariance: ``"ud"`` or ``"plain"`` (the control estimate's).
-        window: pairs kept as evidence (default max(256, 16 n)).
+        window: pairs kept as evidence (default max(512, 16 n)).
         refresh: check every this many pairs (default 5).
         resolution: count resolution, fraction of σ₁ (default RESOLUTION).
         tilt: direction resolution, fraction of the weakest kept σ (default TILT).
@@ -151,7 +151,7 @@ class CertifiedEstimator:
             noise_px=noise_px,
         )
         self._m, self._n = m, n
-        width = max(256, 16 * n) if window is None else positive("window", window, integer=True)
+        width = max(512, 16 * n) if window is None else positive("window", window, integer=True)
         if width < 6 * n + 8:
             raise ConfigurationError(f"window must be >= 6 n + 8 = {6 * n + 8} pairs, got {width}")
         self.window = width
@@ -170,7 +170,7 @@ class CertifiedEstimator:
         self.amplitude = positive("amplitude", amplitude)
         self.min_fraction = positive("min_fraction", min_fraction)
         shortest = max(6 * n + 8, 32)
-        self._lengths = sorted({max(shortest, width >> s) for s in range(4)})
+        self._lengths = sorted({max(shortest, width >> s) for s in range(5)})
         self._H = np.zeros((width, n))
         self._Y = np.zeros((width, m))
         self._filled = 0
