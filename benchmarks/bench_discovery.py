@@ -54,14 +54,15 @@ NOISES = [n for _, n, q in SENSORS if q == 0.0]
 RIGHT_DEG, WRONG_DEG = 5.0, 10.0
 # tool frames where the model's last frame is not the tool (a finger, a jaw)
 TOOL_FRAMES = {"kinova": "j2s6s200_end_effector", "z1": "link06"}
-QUICK = ("paper", "panda", "chain7", "skewed6")
+QUICK = ("paper", "paper-certified", "panda", "chain7", "skewed6")
 
 
 def robots() -> dict[str, dict[str, Any]]:
-    """``{label: fixed parameters of urdf_swap}`` (the paper arm: ``{}``, its own file)."""
+    """``{label: fixed parameters of urdf_swap}`` (the paper arm, its own file: ``paper``
+    with the paper's gap detector, its default; ``paper-certified`` with the library's)."""
     from sparedof.robot import Robot
 
-    out: dict[str, dict[str, Any]] = {"paper": {}}
+    out: dict[str, dict[str, Any]] = {"paper": {}, "paper-certified": {"detector": "certified"}}
     for name in Robot.available():
         if name == "arm4dof" or Robot.load(name).nv < 3:  # arm4dof: the paper arm
             continue
@@ -92,8 +93,9 @@ def classify(summary: Mapping[str, Any]) -> str:
 
 def _sweeps(label: str, fixed: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
     """(sub-folder, run_sweep keyword arguments) of one robot: the noise grid, the 1 px grid."""
-    base = {"file": PAPER if label == "paper" else SWAP}
-    params = {"case": "2"} if label == "paper" else dict(fixed)
+    paper = label.startswith("paper")
+    base = {"file": PAPER if paper else SWAP}
+    params = {"case": "2", **fixed} if paper else dict(fixed)
     params["duration"] = DURATION_S
     return [
         (f"{label}/noise", {**base, "grid": {"noise_px": NOISES}, "params": params}),
@@ -252,9 +254,10 @@ def main(argv: list[str] | None = None) -> None:
     text = (
         f"{present} robots x {len(SENSORS)} sensors x {seeds} seeds = {len(rows)} runs of "
         f"{DURATION_S:g} s simulated, {how}.\n\n"
-        "Per sensor, over every robot and seed (detection: first check with the true count "
+        "Per sensor, over every robot and seed on the library's detection (the paper arm's "
+        "own gap detector, row `paper`, apart; detection: first check with the true count "
         "within 5°, median over the right runs):\n\n"
-        + per_sensor_table(rows)
+        + per_sensor_table([r for r in rows if r["robot"] != "paper"])
         + "\n\nPer robot: right/wrong/none/partial per sensor (of "
         + f"{seeds} seeds):\n\n"
         + per_robot_table(rows)

@@ -18,6 +18,7 @@ higher, so every bound here is on the safe side of the exact one for ν ≥ 2.
 
 from __future__ import annotations
 
+import functools
 import math
 
 #: Relative safety margin on every quantile (the approximation's error for ν ≥ 2).
@@ -42,6 +43,27 @@ def _safe_quantile(z: float, dof: float, lam: float) -> float:
     return ncx2_quantile(z, dof, lam) * (1.0 - MARGIN if z < 0.0 else 1.0 + MARGIN)
 
 
+def _invert(t: float, dof: float, z: float, hi: float) -> tuple[float, float]:
+    """(lo, hi) bracketing the λ at which the z-quantile of χ²_dof(λ) (with MARGIN)
+    crosses t, to 1e-6 relative: the quantile grows with λ, so bisect."""
+    lo = 0.0
+    while _safe_quantile(z, dof, hi) < t:
+        lo, hi = hi, 2.0 * hi
+    while hi - lo > 1e-6 * hi:
+        mid = 0.5 * (lo + hi)
+        if _safe_quantile(z, dof, mid) < t:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+@functools.lru_cache(maxsize=256)
+def _noise_upper(dof: int, z: float) -> float:
+    """The upper bound, per unit se, of an observation of the typical size of noise."""
+    return math.sqrt(_invert(float(dof), dof, -z, 4.0 * (dof + z * z))[1])
+
+
 def norm_upper_bound(observed: float, se: float, dof: int, z: float) -> float:
     """The upper confidence bound of ‖μ‖ from ‖y‖ = ``observed`` (module doc).
 
@@ -55,18 +77,11 @@ def norm_upper_bound(observed: float, se: float, dof: int, z: float) -> float:
     # smaller than noise is no evidence of a smaller mean (an estimate set to 0 for
     # want of data, a noise scale taken too large), and the exact inversion would
     # then give an empty set, i.e. a bound of 0
-    t = max((observed / se) ** 2, float(dof))
-    lo = 0.0
-    hi = max(observed / se + z + 1.0, 1.0) ** 2 + 4.0 * z * z
-    while _safe_quantile(-z, dof, hi) < t:
-        hi *= 2.0
-    for _ in range(60):  # the lower quantile grows with λ: bisect
-        mid = 0.5 * (lo + hi)
-        if _safe_quantile(-z, dof, mid) < t:
-            lo = mid
-        else:
-            hi = mid
-    return se * math.sqrt(hi)
+    t = (observed / se) ** 2
+    if t <= dof:
+        return se * _noise_upper(dof, z)
+    hi = (observed / se + z + 1.0) ** 2
+    return se * math.sqrt(_invert(t, dof, -z, hi)[1])
 
 
 def norm_lower_bound(observed: float, se: float, dof: int, z: float) -> float:
@@ -77,14 +92,7 @@ def norm_lower_bound(observed: float, se: float, dof: int, z: float) -> float:
     t = (observed / se) ** 2
     if _safe_quantile(z, dof, 0.0) >= t:
         return 0.0
-    lo, hi = 0.0, t
-    for _ in range(60):  # the upper quantile grows with λ: bisect
-        mid = 0.5 * (lo + hi)
-        if _safe_quantile(z, dof, mid) < t:
-            lo = mid
-        else:
-            hi = mid
-    return se * math.sqrt(lo)
+    return se * math.sqrt(_invert(t, dof, z, t)[0])
 
 
 __all__ = ["ncx2_quantile", "norm_lower_bound", "norm_upper_bound"]
