@@ -200,12 +200,17 @@ class CertifiedEstimator:
         return self._lengths[0] if self.identify else 0
 
     # ------------------------------------------------------------------ update
-    def update(self, dtheta: Any, dx: Any) -> bool:
+    def update(self, dtheta: Any, dx: Any, rows: Any = None, *, frames: int = 1) -> bool:
         """Feed one consecutive pair: the control estimate (eq. 4) and the evidence.
 
         Args:
             dtheta: (n,) joint displacement over the step, rad | m.
             dx: (m,) sensor change over the same step, task units (px).
+            rows: None, or (m,) bool: the rows of Δx with data (as
+                :meth:`JacobianEstimator.update`). A pair without data on every row
+                updates the control estimate's rows that have it and is no evidence:
+                the window keeps complete pairs only (docs/notes/trackers.md).
+            frames: sensor periods the pair spans (passed to the control estimate).
 
         Returns:
             Whether the control estimate applied the update (see JacobianEstimator).
@@ -213,7 +218,10 @@ class CertifiedEstimator:
         Raises:
             ShapeError, NonFiniteError: bad input (nothing is changed).
         """
-        accepted = self._control.update(dtheta, dx)  # validates before any change
+        # validates before any change
+        accepted = self._control.update(dtheta, dx, rows=rows, frames=frames)
+        if rows is not None and not np.all(rows):
+            return accepted  # not every row has data: nothing for the window
         h = np.asarray(dtheta, dtype=float)
         i = self._next
         self._H[i] = h

@@ -6,8 +6,11 @@ does one step of eq. (5) per accepted update::
     K = P h / (ρ + hᵀ P h)          (the gain of eq. (4), rad⁻¹; h = Δθ, rad)
     P ← (P − K hᵀ P) / ρ
 
-``update(h, d_max)`` writes K into :attr:`gain` and returns it; ``P``, ``U``, ``d``
-read the state out. The forms (``make_covariance(kind, ...)``):
+``update(h, d_max)`` writes K into :attr:`gain` and returns it; ``forget(d_max)`` is
+the step without data (P ← P / ρ: a row that missed a step, docs/notes/trackers.md);
+``clone()`` is an independent copy; ``P``, ``U``, ``d`` read the state out.
+:func:`same_information` says when two copies have become interchangeable. The
+forms (``make_covariance(kind, ...)``):
 
 - ``"ud"`` (:class:`UDCovariance`): Bierman's P = U diag(d) Uᵀ, positive definite by
   construction. The default.
@@ -25,6 +28,7 @@ it. ``inf`` disables it.
 
 from __future__ import annotations
 
+import copy
 import math
 from typing import Any, Literal, Protocol
 
@@ -49,6 +53,7 @@ __all__ = [
     "PlainCovariance",
     "UDCovariance",
     "make_covariance",
+    "same_information",
 ]
 
 CovarianceKind = Literal["ud", "plain", "literal"]
@@ -64,9 +69,13 @@ class CovarianceForm(Protocol):
     gain: np.ndarray  # (n,) K of the last update, rad⁻¹, rewritten in place
 
     def update(self, h: np.ndarray, d_max: float) -> np.ndarray: ...
+    def forget(self, d_max: float) -> None: ...
+    def clone(self) -> CovarianceForm: ...
     @property
     def P(self) -> np.ndarray: ...
     def factor(self) -> tuple[np.ndarray, np.ndarray]: ...
+    @property
+    def pivots(self) -> np.ndarray: ...
 
 
 class UDCovariance:
@@ -133,6 +142,28 @@ class UDCovariance:
             bierman_update_array(self._U, self._d, h, self.rho, d_max, self._work)
         return self.gain
 
+    def forget(self, d_max: float) -> None:
+        """A step without data: P ← P / ρ, each pivot clamped to d_max (rad⁻²)."""
+        rho = self.rho
+        if self.storage == "array":
+            np.minimum(self._d / rho, d_max, out=self._d)
+        else:
+            self._dl = [dj if dj < d_max else d_max for dj in (x / rho for x in self._dl)]
+
+    def clone(self) -> UDCovariance:
+        """An independent copy (its own factors and gain)."""
+        new = copy.copy(self)
+        new.gain = self.gain.copy()
+        if self.storage == "array":
+            new._U, new._d = self._U.copy(), self._d.copy()
+            new._work = BiermanWork(self._n)
+            new._work.K = new.gain
+        else:
+            new._cols = [col[:] for col in self._cols]
+            new._flat = self._flat[:]
+            new._dl = self._dl[:]
+        return new
+
     @property
     def d(self) -> np.ndarray:
         """(n,) pivots, rad⁻² (a new array)."""
@@ -158,6 +189,11 @@ class UDCovariance:
         """(U, d)."""
         return self.U, self.d
 
+    @property
+    def pivots(self) -> np.ndarray:
+        """(n,) d, rad⁻² (a new array)."""
+        return self.d
+
 
 class _MatrixCovariance:
     """P kept as a matrix (the two matrix forms share storage and read-outs)."""
@@ -177,6 +213,19 @@ class _MatrixCovariance:
         if math.isinf(d_max) or float(P.diagonal().max()) / self.rho <= d_max:
             P /= self.rho
 
+    def forget(self, d_max: float) -> None:
+        """A step without data: P ← P / ρ (skipped past d_max, rad⁻², as in update)."""
+        self._forget(d_max)
+
+    def clone(self) -> Any:
+        """An independent copy (its own P and gain)."""
+        new = copy.copy(self)
+        new.gain = self.gain.copy()
+        new._P = self._P.copy()
+        new._Ph = np.empty_like(self._Ph)
+        new._outer = np.empty_like(self._outer)
+        return new
+
     @property
     def P(self) -> np.ndarray:
         """(n, n) P, rad⁻² (a new array)."""
@@ -189,6 +238,11 @@ class _MatrixCovariance:
             return ud_factor(0.5 * (self._P + self._P.T))
         except ConfigurationError:
             return np.eye(self._P.shape[0]), np.maximum(np.abs(np.diag(self._P)), 1e-300)
+
+    @property
+    def pivots(self) -> np.ndarray:
+        """(n,) d of :meth:`factor`, rad⁻²."""
+        return self.factor()[1]
 
 
 class PlainCovariance(_MatrixCovariance):
@@ -249,3 +303,21 @@ def make_covariance(
     if kind == "plain":
         return PlainCovariance(P0, rho)
     return LiteralCovariance(P0, rho)
+
+
+def same_information(a: CovarianceForm, b: CovarianceForm, rtol: float) -> bool:
+    """Whether P_a and P_b agree to ``rtol`` in the metric of P_b.
+
+    With P = U diag(d) Uᵀ and L_b = U_b diag(d_b)^½: L_b⁻¹ P_a L_b⁻ᵀ = M Mᵀ with
+    M = diag(d_b)^-½ (U_b⁻¹ U_a) diag(d_a)^½, so every entry of M − I within ``rtol``
+    puts every generalised eigenvalue of (P_a, P_b) within about 2 n ``rtol`` of 1:
+    gains computed from either differ by about that, relatively, whatever the
+    conditioning of P (a wound-up direction does not hide a tight one).
+    """
+    da, db = a.pivots, b.pivots
+    if not float(np.abs(np.sqrt(da / db) - 1.0).max()) <= rtol:  # the cheap test first
+        return False
+    Ua, Ub = a.factor()[0], b.factor()[0]
+    M = np.linalg.solve(Ub, Ua) * np.sqrt(da)[None, :] / np.sqrt(db)[:, None]
+    M[np.diag_indices_from(M)] -= 1.0
+    return bool(np.abs(M).max() <= rtol)

@@ -45,6 +45,7 @@ from sparedof.estimation.detectors import DetectionEvent, Detector, DetectorName
 from sparedof.estimation.error_covariance import ErrorCovariance
 from sparedof.estimation.excitation import ExcitationMeter
 from sparedof.estimation.noise import NoiseEstimate
+from sparedof.estimation.row_groups import RowGroups
 from sparedof.estimation.snapshot import EstimateSnapshot
 from sparedof.estimation.steps import StepFilter
 
@@ -177,6 +178,9 @@ class JacobianEstimator:
         self._dstacked = np.empty_like(self._stacked)
         self._excitation = ExcitationMeter(n) if with_detector else None
         self._error = ErrorCovariance(n, self._stacked[m:]) if with_detector else None
+        self._groups = RowGroups(m, n)  # rows with a P of their own (none while all learn)
+        self._no_rows = np.zeros(m, dtype=bool)
+        self._noise_rows: np.ndarray | None = None  # the noise sample's rows, None: mask
         # a subclass overriding observe is called at every update, the base every refresh
         det = self._detector
         self._observe_always = det is not None and type(det).observe is not Detector.observe
@@ -256,7 +260,7 @@ class JacobianEstimator:
         self._link()
 
     # ---------------------------------------------------------------- update
-    def update(self, dtheta: Any, dx: Any, rows: Any = None) -> bool:
+    def update(self, dtheta: Any, dx: Any, rows: Any = None, *, frames: int = 1) -> bool:
         """One step of eq. (4) and of the covariance update (and the detector).
 
         Args:
@@ -264,9 +268,17 @@ class JacobianEstimator:
             dx: (m,) sensor change over the step, task units (e.g. px).
             rows: None (every row has data), or (m,) bool: the rows of Δx with data
                 at both ends (missing features, rejected outliers). The others may be
-                NaN: their innovation is taken as 0, so their rows of Ĵ stay as they
-                are and they give the noise estimate no sample (docs/notes/trackers.md).
-                P is shared by the rows and takes the step (it depends on Δθ only).
+                NaN: they are no evidence either way. Each row is its own exact
+                least-squares problem over the steps it had data at: a row without
+                data keeps its row of Ĵ and only forgets (P ← P / ρ), and from then on
+                has a covariance of its own until the forgetting has made it equal to
+                the shared one (:mod:`~sparedof.estimation.row_groups`); it gives the
+                noise estimate no sample (docs/notes/trackers.md). A step where no
+                row has data is no step.
+            frames: sensor periods the pair spans (> 1: a pair bridging frames the
+                sensor could not give on every row). Such a pair, and the next one,
+                give the online noise estimate no sample: it is a second difference
+                of consecutive measurements (noise.py).
 
         Returns:
             True if the update was applied, False if skipped by the dead zone or
@@ -300,30 +312,14 @@ class JacobianEstimator:
             h, y, hh = step
             mask = steps_in.rows
 
-        K = self._covariance.gain  # K_{k−1} until the covariance form rewrites it
-        noise = self._noise
-        if noise.online:  # what K_{k−1} predicted of this step, for the noise sample
-            c = 1.0 - float(K.dot(h))
-        d_max = self._d_max
-        if self._noise_slope2:  # under sensor noise, no pivot whose noise slopes pass it
-            var = noise.variance()
-            if var > 0.0:
-                d_max = min(d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
-        self._covariance.update(h, d_max)  # eq. (5): K = P Δθ / (ρ + Δθᵀ P Δθ), P ← P(k)
-        row = self._row
-        self._stacked.dot(h, out=self._v_rows[row])  # [Ĵ Δθ; D Δθ]
-        e = self._e_rows[row]
-        np.subtract(y, e, out=e)  # the innovation e = Δx − Ĵ Δθ
-        if mask is not None:
-            e[~mask] = 0.0  # no data: no evidence either way
-        if self._error is not None:
-            self._error.left_factor(h, K, self._g_rows[row])  # D Δθ → g: D ← D + g Kᵀ
-        # eq. (4), Ĵ ← Ĵ + e Kᵀ, and D ← D + g Kᵀ, as one (m+n, 1)·(1, n) product
-        self._v_columns[row].dot(self._K_row, out=self._dstacked)
-        np.add(self._stacked, self._dstacked, out=self._stacked)
-        if noise.online:
-            noise.record_shared(row, c, mask)
-            self._row = 1 - row
+        d_max = self._clamp()
+        if frames != 1:
+            self._noise_rows = self._no_rows
+        if mask is None and not self._groups:
+            self._update_all(h, y, d_max)
+        else:
+            self._update_rows(h, y, mask, d_max)
+        self._noise_rows = None
         self._count += 1
         self._J_read = self._sv_read = None
 
@@ -333,6 +329,71 @@ class JacobianEstimator:
             if (self._observe_always or not self._count % det.refresh) and not self._paused:
                 self._check(det)
         return True
+
+    def _clamp(self) -> float:
+        """The pivot clamp of this step, rad⁻²: d_max, and under sensor noise no pivot
+        whose noise slopes pass noise_slope."""
+        d_max = self._d_max
+        if self._noise_slope2:
+            var = self._noise.variance()
+            if var > 0.0:
+                d_max = min(d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
+        return d_max
+
+    def _update_all(self, h: np.ndarray, y: np.ndarray, d_max: float) -> None:
+        """Eq. (4)–(5) on every row, one shared P (the usual step)."""
+        K = self._covariance.gain  # K_{k−1} until the covariance form rewrites it
+        noise = self._noise
+        if noise.online:  # what K_{k−1} predicted of this step, for the noise sample
+            c = 1.0 - float(K.dot(h))
+        self._covariance.update(h, d_max)  # eq. (5): K = P Δθ / (ρ + Δθᵀ P Δθ), P ← P(k)
+        row = self._row
+        self._stacked.dot(h, out=self._v_rows[row])  # [Ĵ Δθ; D Δθ]
+        e = self._e_rows[row]
+        np.subtract(y, e, out=e)  # the innovation e = Δx − Ĵ Δθ
+        if self._error is not None:
+            self._error.left_factor(h, K, self._g_rows[row])  # D Δθ → g: D ← D + g Kᵀ
+        # eq. (4), Ĵ ← Ĵ + e Kᵀ, and D ← D + g Kᵀ, as one (m+n, 1)·(1, n) product
+        self._v_columns[row].dot(self._K_row, out=self._dstacked)
+        np.add(self._stacked, self._dstacked, out=self._stacked)
+        if noise.online:
+            noise.record_shared(row, c, self._noise_rows)
+            self._row = 1 - row
+
+    def _update_rows(
+        self, h: np.ndarray, y: np.ndarray, mask: np.ndarray | None, d_max: float
+    ) -> None:
+        """A step where some rows have no data, or some rows have their own P: each
+        row group learns with its own P, or only forgets (row_groups.py)."""
+        groups = self._groups
+        data = np.ones(self._m, dtype=bool) if mask is None else mask
+        groups.split(data, self._covariance, self._error)
+        noise = self._noise
+        main_K = self._covariance.gain
+        c = groups.one_minus_gain(h, main_K) if noise.online else None
+        row = self._row
+        self._stacked.dot(h, out=self._v_rows[row])  # [Ĵ Δθ; D Δθ]
+        e = self._e_rows[row]
+        np.subtract(y, e, out=e)  # the innovation e = Δx − Ĵ Δθ
+        e[~data] = 0.0  # no data: no evidence either way
+        main = groups.main
+        if data[main].any():  # after the split: data on all of main's rows
+            K = self._covariance.update(h, d_max)
+            others = ~main
+            theirs = e[others]  # the other groups learn with their own gains
+            e[others] = 0.0
+            if self._error is not None:
+                self._error.left_factor(h, K, self._g_rows[row])
+            self._v_columns[row].dot(self._K_row, out=self._dstacked)
+            np.add(self._stacked, self._dstacked, out=self._stacked)
+            e[others] = theirs
+        else:
+            self._covariance.forget(d_max)
+        groups.learn(h, e, data, d_max, self._J)
+        if c is not None:
+            noise.record_shared(row, c, mask if self._noise_rows is None else self._noise_rows)
+            self._row = 1 - row
+        groups.merge(self._covariance)
 
     def _masked(self, rows: Any, dx: Any) -> tuple[np.ndarray | None, Any]:
         """(the row mask as (m,) bool, or None when every row is there; Δx with 0 on the
@@ -377,7 +438,8 @@ class JacobianEstimator:
 
     def _error_matrix(self) -> np.ndarray:
         if self._error is not None:
-            return self._error.matrix
+            C = self._error.matrix
+            return self._groups.mean_error(C) if self._groups else C
         P = self._covariance.P
         return P if self._covariance.kind == "ud" else 0.5 * (P + P.T)
 
@@ -443,8 +505,30 @@ class JacobianEstimator:
 
     @property
     def P(self) -> np.ndarray:
-        """(n, n) covariance, rad⁻² (composed from U, d for "ud"; a read-only copy)."""
+        """(n, n) covariance, rad⁻² (composed from U, d for "ud"; a read-only copy): the
+        shared one, of the rows that have had data at every step (or got back to it;
+        :meth:`row_covariance` for one row)."""
         return readonly(self._covariance.P)
+
+    def row_covariance(self, row: int) -> np.ndarray:
+        """(n, n) the covariance P of Ĵ's row ``row``, rad⁻² (read-only copy): the shared
+        :attr:`P`, or the row's own after it missed data (see :meth:`update`).
+
+        Raises:
+            ConfigurationError: ``row`` is not an integer in [0, m).
+        """
+        if (
+            isinstance(row, bool)
+            or not isinstance(row, (int, np.integer))
+            or not (0 <= row < self._m)
+        ):
+            raise ConfigurationError(f"row must be an integer in [0, {self._m}), got {row!r}")
+        return readonly(self._groups.covariance_of(int(row), self._covariance).P)
+
+    @property
+    def covariance_groups(self) -> int:
+        """How many covariances the rows use now (1: all share P)."""
+        return 1 + len(self._groups.groups)
 
     @property
     def U(self) -> np.ndarray:

@@ -88,6 +88,13 @@ class AdaptiveVisualServo(Task):
         outlier_gate: an :class:`OutlierGate` for the m / point_size points, True
             (default: one with its defaults) or False/None (every valid point trusted).
         min_points: fewer trusted points than this and the task is idle (default 1).
+        bridge: when some point is not trusted for up to this many observations, the
+            estimator waits and then gets one pair over the gap on every row (the
+            rows learn together); longer gaps give it row-masked steps (the rows with
+            data at both ends learn alone). None (default): BRIDGE for an estimator
+            whose redundancy detector reads its own recursive estimate (the gap and
+            pivot detectors, which need its rows to learn together), 0 otherwise
+            (docs/notes/trackers.md).
 
     Attributes:
         detections: the detection events seen so far, with their control time.
@@ -118,6 +125,7 @@ class AdaptiveVisualServo(Task):
         point_size: int = 2,
         outlier_gate: OutlierGate | bool | None = True,
         min_points: int = 1,
+        bridge: int | None = None,
     ) -> None:
         super().__init__(name, gain, weight, damping)
         if not callable(sensor):
@@ -125,10 +133,18 @@ class AdaptiveVisualServo(Task):
         if estimator is not None and J0 is not None:
             raise ConfigurationError(f"{name}: give an estimator or J0, not both")
         self._rho, self._detector_spec = rho, detector
+        if bridge is not None and (
+            isinstance(bridge, bool) or not isinstance(bridge, (int, np.integer)) or bridge < 0
+        ):
+            raise ConfigurationError(
+                f"{name}: bridge must be an integer >= 0 observations or None, got {bridge!r}"
+            )
         if estimator is None and J0 is not None:
             estimator = _make_estimator(np.asarray(J0, dtype=float), rho, detector)
         self.estimator = estimator
-        self._takes_rows = estimator is not None and _takes_rows(estimator)
+        self._takes_rows = estimator is not None and _takes(estimator, "rows")
+        self._takes_frames = estimator is not None and _takes(estimator, "frames")
+        self.bridge = 0 if estimator is None else _bridge(bridge, estimator)
         self.m, self.n = (0, 0) if estimator is None else (int(s) for s in np.shape(estimator.J))
         self.excite = bool(excite)
         self._seed = int(seed)
@@ -148,6 +164,7 @@ class AdaptiveVisualServo(Task):
         self.feedforward = _feedforward_mode(name, feedforward)
         velocity = getattr(target, "velocity", None)
         self._velocity = velocity if callable(velocity) and self.feedforward == "auto" else None
+        self._bridge_option = bridge
         self._point_options = (point_size, outlier_gate, min_points)
         if estimator is not None:  # else sized by the first measurement
             self._init_points(*self._point_options)
@@ -173,7 +190,9 @@ class AdaptiveVisualServo(Task):
             raise ShapeError(f"{self.name}: sensor(state)", "(m,) with m >= 1", x0.shape)
         self.m, self.n = int(x0.shape[0]), int(state.q.shape[0])
         self.estimator = _make_estimator(np.zeros((self.m, self.n)), self._rho, self._detector_spec)
-        self._takes_rows = _takes_rows(self.estimator)
+        self._takes_rows = _takes(self.estimator, "rows")
+        self._takes_frames = _takes(self.estimator, "frames")
+        self.bridge = _bridge(self._bridge_option, self.estimator)
         self._x = np.zeros(self.m)
         self._x_d = np.zeros(self.m)
         self._e = self._e_ctrl = np.zeros(self.m)
@@ -204,6 +223,9 @@ class AdaptiveVisualServo(Task):
         self._used = np.zeros(P, dtype=bool)  # trusted in the last observation
         self._rows_used = np.zeros(self.m, dtype=bool)
         self._all_used = False
+        self._all_q = np.zeros(self.n)  # q and x when every point was last trusted
+        self._all_x: np.ndarray | None = None
+        self._since_all = 0
         self._anchor_x = np.full(self.m, np.nan)  # last trusted value of each point
         self._anchor_q = np.zeros((P, self.n))
         self._gap = np.zeros(P, dtype=int)  # observations since the anchor (0: none)
@@ -295,14 +317,26 @@ class AdaptiveVisualServo(Task):
         return present & (passed | (gap == 0))
 
     def _learn(self, x: np.ndarray, used: np.ndarray, q: np.ndarray, t: float) -> None:
-        """Feed the estimator with the rows trusted now and at the previous step."""
+        """Feed the estimator: the rows trusted now and at the previous observation, or,
+        when every point is back after a gap of at most ``bridge`` observations, one
+        pair over the gap on every row (held until then)."""
         both = used & self._used
-        if not both.any():
-            self.accepted = False
+        est = self.estimator
+        gap = self._since_all  # observations since the last one with every point trusted
+        if used.all() and 1 <= gap <= self.bridge and self._all_x is not None:
+            # every point back within ``bridge`` frames: one pair over the gap, on all rows
+            pair = (q - self._all_q, x - self._all_x)
+            if self._takes_frames:
+                self.accepted = bool(est.update(*pair, frames=gap + 1))
+            else:
+                self.accepted = bool(est.update(*pair))
+            self._events(t)
+            return
+        if not both.any() or (not used.all() and gap + 1 <= self.bridge):
+            self.accepted = False  # held: bridged when every point is back
             return
         dq = q - self._q_prev
         dx = x - self._x_prev_used
-        est = self.estimator
         if both.all():
             self.accepted = bool(est.update(dq, dx))
         else:
@@ -312,7 +346,11 @@ class AdaptiveVisualServo(Task):
             else:  # Δx := Ĵ Δθ there: a zero innovation, those rows stay as they are
                 dx = np.where(rows, dx, _raw_jacobian(est).dot(dq))
                 self.accepted = bool(est.update(dq, dx))
-        events = est.detections
+        self._events(t)
+
+    def _events(self, t: float) -> None:
+        """Record the estimator's new detection events (control time t, s)."""
+        events = self.estimator.detections
         # a new event is rare: no slice (a new list) on the steps without one
         for ev in events[self._n_events :] if len(events) != self._n_events else ():
             self.detections.append(
@@ -332,6 +370,10 @@ class AdaptiveVisualServo(Task):
         self._all_used = all_used = bool(used.all())
         self._J_used = None
         self._x_meas = x
+        if all_used:
+            self._all_q, self._all_x, self._since_all = q.copy(), x, 0
+        else:
+            self._since_all += 1
         if all_used:  # the usual case: every point trusted
             self._rows_used = _all_true(self.m)
             self.idle = self.points < self.min_points
@@ -481,9 +523,23 @@ def _raw_jacobian(estimator: Any) -> np.ndarray:
     return np.asarray(estimator.J if raw is None else raw)
 
 
-def _takes_rows(estimator: Any) -> bool:
-    """Whether ``estimator.update`` takes a ``rows`` mask (JacobianEstimator does)."""
+#: Default ``bridge`` for an estimator with a gap or pivot detector, observations.
+BRIDGE = 3
+
+
+def _bridge(option: int | None, estimator: Any) -> int:
+    """The servo's ``bridge``: the option, or its default for this estimator."""
+    if option is not None:
+        return int(option)
+    from sparedof.estimation.detectors import Detector
+
+    return BRIDGE if isinstance(getattr(estimator, "detector", None), Detector) else 0
+
+
+def _takes(estimator: Any, keyword: str) -> bool:
+    """Whether ``estimator.update`` takes ``keyword`` (``rows``, ``frames``: the
+    library's estimators do)."""
     try:
-        return "rows" in inspect.signature(estimator.update).parameters
+        return keyword in inspect.signature(estimator.update).parameters
     except (TypeError, ValueError, AttributeError):
         return False
