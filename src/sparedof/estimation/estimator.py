@@ -180,7 +180,6 @@ class JacobianEstimator:
         self._error = ErrorCovariance(n, self._stacked[m:]) if with_detector else None
         self._groups = RowGroups(m, n)  # rows with a P of their own (none while all learn)
         self._no_rows = np.zeros(m, dtype=bool)
-        self._noise_rows: np.ndarray | None = None  # the noise sample's rows, None: mask
         # a subclass overriding observe is called at every update, the base every refresh
         det = self._detector
         self._observe_always = det is not None and type(det).observe is not Detector.observe
@@ -312,14 +311,17 @@ class JacobianEstimator:
             h, y, hh = step
             mask = steps_in.rows
 
-        d_max = self._clamp()
-        if frames != 1:
-            self._noise_rows = self._no_rows
-        if mask is None and not self._groups:
-            self._update_all(h, y, d_max)
+        d_max = self._d_max
+        if self._noise_slope2:  # under sensor noise, no pivot whose noise slopes pass it
+            var = self._noise.variance()
+            if var > 0.0:
+                d_max = min(d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
+        # a pair over several frames gives the noise estimate no sample (rows: none)
+        no_sample = None if frames == 1 else self._no_rows
+        if mask is None and not self._groups.groups:
+            self._update_all(h, y, d_max, no_sample)
         else:
-            self._update_rows(h, y, mask, d_max)
-        self._noise_rows = None
+            self._update_rows(h, y, mask, d_max, no_sample)
         self._count += 1
         self._J_read = self._sv_read = None
 
@@ -330,18 +332,11 @@ class JacobianEstimator:
                 self._check(det)
         return True
 
-    def _clamp(self) -> float:
-        """The pivot clamp of this step, rad⁻²: d_max, and under sensor noise no pivot
-        whose noise slopes pass noise_slope."""
-        d_max = self._d_max
-        if self._noise_slope2:
-            var = self._noise.variance()
-            if var > 0.0:
-                d_max = min(d_max, max(self._noise_slope2 / (2.0 * var), self._slope_floor))
-        return d_max
-
-    def _update_all(self, h: np.ndarray, y: np.ndarray, d_max: float) -> None:
-        """Eq. (4)–(5) on every row, one shared P (the usual step)."""
+    def _update_all(
+        self, h: np.ndarray, y: np.ndarray, d_max: float, noise_rows: np.ndarray | None
+    ) -> None:
+        """Eq. (4)–(5) on every row, one shared P (the usual step); ``noise_rows``: the
+        rows of the noise sample (None: all)."""
         K = self._covariance.gain  # K_{k−1} until the covariance form rewrites it
         noise = self._noise
         if noise.online:  # what K_{k−1} predicted of this step, for the noise sample
@@ -357,11 +352,16 @@ class JacobianEstimator:
         self._v_columns[row].dot(self._K_row, out=self._dstacked)
         np.add(self._stacked, self._dstacked, out=self._stacked)
         if noise.online:
-            noise.record_shared(row, c, self._noise_rows)
+            noise.record_shared(row, c, noise_rows)
             self._row = 1 - row
 
     def _update_rows(
-        self, h: np.ndarray, y: np.ndarray, mask: np.ndarray | None, d_max: float
+        self,
+        h: np.ndarray,
+        y: np.ndarray,
+        mask: np.ndarray | None,
+        d_max: float,
+        noise_rows: np.ndarray | None,
     ) -> None:
         """A step where some rows have no data, or some rows have their own P: each
         row group learns with its own P, or only forgets (row_groups.py)."""
@@ -391,7 +391,7 @@ class JacobianEstimator:
             self._covariance.forget(d_max)
         groups.learn(h, e, data, d_max, self._J)
         if c is not None:
-            noise.record_shared(row, c, mask if self._noise_rows is None else self._noise_rows)
+            noise.record_shared(row, c, mask if noise_rows is None else noise_rows)
             self._row = 1 - row
         groups.merge(self._covariance)
 

@@ -44,6 +44,7 @@ class NoiseEstimate:
         self._samples = [0.0] * int(window)
         self._stamps = [0] * int(window)  # the update count of each sample
         self._updates = 0  # updates recorded after the first (with or without a sample)
+        self._last_gap = -int(window)  # the last update without a sample
         self._filled = 0
         self._next = 0
         self._variance: float | None = None  # cached median, None: stale
@@ -103,6 +104,7 @@ class NoiseEstimate:
                 k = int(both.sum())
                 if k == 0:  # no sample, but the window moves on (older samples age out)
                     self._updates += 1
+                    self._last_gap = self._updates
                     self._variance = None
                     self._row = 1 - row
                     return
@@ -139,6 +141,8 @@ class NoiseEstimate:
         """The samples of the last ``window`` updates (a step without a sample counts),
         or the MIN_SAMPLES newest when fewer are that recent."""
         oldest = self._updates - len(self._samples)
+        if self._last_gap <= oldest:  # no update without a sample in the window: all
+            return self._samples[:k]
         stamps = self._stamps
         recent = [v for v, t in zip(self._samples[:k], stamps[:k], strict=True) if t > oldest]
         if len(recent) >= MIN_SAMPLES:

@@ -322,24 +322,25 @@ class AdaptiveVisualServo(Task):
         pair over the gap on every row (held until then)."""
         both = used & self._used
         est = self.estimator
+        if both.all():  # the usual step: every point trusted now and before
+            self.accepted = bool(est.update(q - self._q_prev, x - self._x_prev_used))
+            self._events(t)
+            return
         gap = self._since_all  # observations since the last one with every point trusted
-        if used.all() and 1 <= gap <= self.bridge and self._all_x is not None:
-            # every point back within ``bridge`` frames: one pair over the gap, on all rows
+        every = bool(used.all())
+        if every and 1 <= gap <= self.bridge and self._all_x is not None:
+            # every point back within ``bridge`` observations: one pair over the gap
             pair = (q - self._all_q, x - self._all_x)
             if self._takes_frames:
                 self.accepted = bool(est.update(*pair, frames=gap + 1))
             else:
                 self.accepted = bool(est.update(*pair))
-            self._events(t)
-            return
-        if not both.any() or (not used.all() and gap + 1 <= self.bridge):
+        elif not both.any() or (not every and gap + 1 <= self.bridge):
             self.accepted = False  # held: bridged when every point is back
             return
-        dq = q - self._q_prev
-        dx = x - self._x_prev_used
-        if both.all():
-            self.accepted = bool(est.update(dq, dx))
         else:
+            dq = q - self._q_prev
+            dx = x - self._x_prev_used
             rows = np.repeat(both, self.point_size)
             if self._takes_rows:  # the rows without data at both ends are no evidence
                 self.accepted = bool(est.update(dq, dx, rows=rows))
