@@ -197,3 +197,50 @@ def test_certified_window_keeps_complete_pairs_only():
     assert est._filled == 30  # the 10 partial pairs are no evidence
     assert np.all(np.isfinite(est._Y[: est._filled]))
     assert est.control.covariance_groups > 1  # ... but their rows with data were learnt
+
+
+def test_a_longer_gap_feeds_the_held_steps_row_masked():
+    J = np.array([[100.0, 0.0], [0.0, 100.0], [50.0, 50.0], [0.0, 80.0]])
+
+    def sensor(state):
+        valid = np.ones(4, bool)
+        valid[2:] = round(state.t) not in (2, 3)  # the second point missing twice
+        return Measurement(np.where(valid, J @ state.q, np.nan), valid)
+
+    est = _Est(J * 0.9, detector="gap")
+    servo = _servo(est, sensor, outlier_gate=False, bridge=1)
+    qs = [np.array([0.01 * k, -0.02 * k + 0.001 * k * k]) for k in range(6)]
+    for t, q in enumerate(qs):
+        servo.observe(State(float(t), q))
+    # t = 2 held; t = 3: the gap is longer than 1, so the held step and this one go
+    # row-masked (the first point only); t = 4: masked (the second point back, not both
+    # ends); t = 5: a step on every row. Nothing is lost, nothing is made up.
+    steps = [(f[0], f[2]) for f in est.fed]
+    assert len(steps) == 5
+    for (h, rows), k in zip(steps[1:4], (2, 3, 4), strict=True):
+        np.testing.assert_allclose(h, qs[k] - qs[k - 1])
+        assert rows is not None and rows[:2].all() and not rows[2:].any()
+    assert steps[4][1] is None
+
+
+def test_the_detector_waits_while_rows_have_their_own_covariance():
+    from sparedof.estimation.detectors import GapDetector
+
+    class Counting(GapDetector):
+        checks = 0
+
+        def observe(self, snap):
+            type(self).checks += 1
+            return super().observe(snap)
+
+    J0, hs, xs, W = _data(6, steps=60)
+    W[:] = True
+    W[10, 2:4] = False  # one point misses one step
+    est = JacobianEstimator(J0, detector=Counting(refresh=1))
+    seen = []
+    for h, x, w in zip(hs, xs, W, strict=True):
+        before = Counting.checks
+        est.update(h, np.where(w, x, np.nan), rows=w)
+        seen.append((est.covariance_groups, Counting.checks - before))
+    assert all(n == 0 for groups, n in seen if groups > 1)
+    assert seen[9] == (1, 1) and seen[10][0] == 2

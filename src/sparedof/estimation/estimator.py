@@ -328,7 +328,12 @@ class JacobianEstimator:
         det = self._detector
         if det is not None and self._excitation is not None:
             self._excitation.add(h, 1.0 / math.sqrt(hh))
-            if (self._observe_always or not self._count % det.refresh) and not self._paused:
+            # rows that learnt from different steps are no evidence (docs/notes/trackers.md)
+            if (
+                (self._observe_always or not self._count % det.refresh)
+                and not self._paused
+                and not self._groups.groups
+            ):
                 self._check(det)
         return True
 

@@ -226,6 +226,7 @@ class AdaptiveVisualServo(Task):
         self._all_q = np.zeros(self.n)  # q and x when every point was last trusted
         self._all_x: np.ndarray | None = None
         self._since_all = 0
+        self._held: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (Δθ, Δx, rows)
         self._anchor_x = np.full(self.m, np.nan)  # last trusted value of each point
         self._anchor_q = np.zeros((P, self.n))
         self._gap = np.zeros(P, dtype=int)  # observations since the anchor (0: none)
@@ -317,37 +318,50 @@ class AdaptiveVisualServo(Task):
         return present & (passed | (gap == 0))
 
     def _learn(self, x: np.ndarray, used: np.ndarray, q: np.ndarray, t: float) -> None:
-        """Feed the estimator: the rows trusted now and at the previous observation, or,
-        when every point is back after a gap of at most ``bridge`` observations, one
-        pair over the gap on every row (held until then)."""
+        """Feed the estimator: the rows trusted now and at the previous observation.
+
+        After a gap (some point not trusted) of at most ``bridge`` observations, every
+        point back: one pair over the gap on every row instead (the steps of the gap
+        were held for it); a longer gap: the held steps, then this one, row-masked."""
         both = used & self._used
         est = self.estimator
+        dq = q - self._q_prev
+        dx = x - self._x_prev_used
         if both.all():  # the usual step: every point trusted now and before
-            self.accepted = bool(est.update(q - self._q_prev, x - self._x_prev_used))
+            self.accepted = bool(est.update(dq, dx))
             self._events(t)
             return
         gap = self._since_all  # observations since the last one with every point trusted
         every = bool(used.all())
-        if every and 1 <= gap <= self.bridge and self._all_x is not None:
-            # every point back within ``bridge`` observations: one pair over the gap
-            pair = (q - self._all_q, x - self._all_x)
-            if self._takes_frames:
-                self.accepted = bool(est.update(*pair, frames=gap + 1))
-            else:
-                self.accepted = bool(est.update(*pair))
-        elif not both.any() or (not every and gap + 1 <= self.bridge):
-            self.accepted = False  # held: bridged when every point is back
+        held = self._held
+        bridge = self.bridge
+        if every and 1 <= gap <= bridge and self._all_x is not None:
+            pair = (q - self._all_q, x - self._all_x)  # every point back: one pair
+            kw = {"frames": gap + 1} if self._takes_frames else {}
+            self.accepted = bool(est.update(*pair, **kw))
+            held.clear()
+        elif not every and gap + 1 <= bridge:
+            held.append((dq, dx, both))  # held: bridged when every point is back
+            self.accepted = False
             return
         else:
-            dq = q - self._q_prev
-            dx = x - self._x_prev_used
-            rows = np.repeat(both, self.point_size)
-            if self._takes_rows:  # the rows without data at both ends are no evidence
-                self.accepted = bool(est.update(dq, dx, rows=rows))
-            else:  # Δx := Ĵ Δθ there: a zero innovation, those rows stay as they are
-                dx = np.where(rows, dx, _raw_jacobian(est).dot(dq))
-                self.accepted = bool(est.update(dq, dx))
+            accepted = False
+            for step in (*held, (dq, dx, both)):
+                accepted = self._masked_step(*step) or accepted
+            held.clear()
+            self.accepted = accepted
         self._events(t)
+
+    def _masked_step(self, dq: np.ndarray, dx: np.ndarray, both: np.ndarray) -> bool:
+        """One step on the rows of the points trusted at both ends (none: no step)."""
+        if not both.any():
+            return False
+        est = self.estimator
+        rows = np.repeat(both, self.point_size)
+        if self._takes_rows:  # the rows without data at both ends are no evidence
+            return bool(est.update(dq, dx, rows=rows))
+        # an estimator without row masks: Δx := Ĵ Δθ there (a zero innovation)
+        return bool(est.update(dq, np.where(rows, dx, _raw_jacobian(est).dot(dq))))
 
     def _events(self, t: float) -> None:
         """Record the estimator's new detection events (control time t, s)."""
