@@ -95,6 +95,19 @@ def test_unexcited_direction_is_unknown_not_redundant() -> None:
     assert v.reason in ("insufficient excitation", "kept directions not resolved")
 
 
+def test_unexcited_direction_is_unknown_even_on_an_exact_linear_plant() -> None:
+    # no noise and a perfect fit: the residual scale is 0, yet a joint that never moved
+    # must not be certified (nor a window with no motion at all)
+    J = _plant(8, 4, [1000, 800, 300, 200])
+    rng = np.random.default_rng(5)
+    H = 0.01 * rng.normal(size=(64, 4))
+    H[:, 3] = 0.0
+    v = certify(fit_window(H, H @ J.T), 1, **RULE)
+    assert not v.certified and v.upper > 1e3
+    still = certify(fit_window(np.zeros((40, 4)), np.zeros((40, 8))), 1, **RULE)
+    assert not still.certified
+
+
 def test_information_law() -> None:
     assert information_needed(0.3, 4.0, 8, 1, 3.0) == pytest.approx(
         (null_bound_constant(8, 1, 3.0) * 0.3 / 4.0) ** 2

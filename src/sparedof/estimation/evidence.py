@@ -189,7 +189,7 @@ def fit_window(H: np.ndarray, Y: np.ndarray, drift: bool = False) -> WindowFit:
     excited = lam > EXCITED_RTOL * top if top > 0.0 else np.zeros(p, dtype=bool)
     inv = np.where(excited, 1.0 / np.where(excited, lam, 1.0), 0.0)
     # not excited: no estimate, a variance that no threshold passes
-    huge = 1e30 / max(top, 1e-300)
+    huge = 1e30 / top if top > 1e-30 else 1e60  # finite: 0 · huge must stay 0
     Sinv = (Q * inv) @ Q.T
     Sinv_cov = (Q * np.where(excited, inv, huge)) @ Q.T
     B = (Y.T @ X) @ Sinv
@@ -204,6 +204,9 @@ def fit_window(H: np.ndarray, Y: np.ndarray, drift: bool = False) -> WindowFit:
     # null space) shows as model error at the end, which a median would ignore
     tail = R[-max(W // 4, 4) :]
     s2 = max(_robust_variance(R), float(np.mean(tail * tail))) * dof
+    # a floor at rounding level: an exact fit (a linear plant, no noise) must not make a
+    # never-excited direction look known (its huge S⁻¹ times a zero scale)
+    s2 = max(s2, (1e-12 * max(1.0, float(np.abs(Y).max(initial=0.0)))) ** 2)
     J = B[:, :n]
     white = Sinv_cov[:n, :n]
     _, sv, Vt = np.linalg.svd(J, full_matrices=True)
