@@ -74,3 +74,21 @@ def test_within_box() -> None:
     # already on the bound and pushing out: nothing is added
     on = np.array([1.0, 0.0, 0.0])
     assert np.allclose(within_box(on, np.array([1.0, 0.0, 0.0]), (lb, ub)), on)
+
+
+@pytest.mark.parametrize("solver", ["pinv", "qp"])
+def test_an_idle_adaptive_task_still_spares_only_its_null_space(solver: str) -> None:
+    """A servo that sees too few points for a step commands nothing, but the levels below
+    may still move only along what it spares (found on the kinova at 0.1 px: one blind
+    step let the posture move all 6 joints)."""
+    rng = np.random.default_rng(7)
+    J = rng.normal(size=(3, 6))
+    blind = SparingTask(np.zeros((3, 6)), np.zeros(3), None)
+    _, _, Vt = np.linalg.svd(J)
+    N = Vt[3:].T
+    blind._N = N  # what it had found before going blind
+    blind.idle = True
+    state = State(0.0, np.zeros(6))
+    v = Stack([blind, Posture(6, np.ones(6), gain=1.0)], solver=solver).solve(state, 0.01)
+    assert np.linalg.norm(v - N @ (N.T @ v)) < 1e-9  # only along N
+    assert np.linalg.norm(N.T @ v) > 0.1  # and the posture does use it

@@ -139,8 +139,14 @@ class Level:
     def idle(self, state: State) -> bool:
         """True when the level has nothing to do at ``state`` and leaves the free space
         as it is: every task has an ``idle`` attribute and it is true (a guard holding no
-        joint); see also ``AvoidanceLevel``. pinv then skips the level."""
-        return self._may_idle and all(t.idle for t in self.tasks)  # type: ignore[attr-defined]
+        joint), and none reports a null space; see also ``AvoidanceLevel``. pinv then
+        skips the level. An adaptive task that is idle (too few trusted points) still
+        spares only what it has found: the levels below must not move what it cannot
+        see (its zero rows leave them span(N), as the qp resolution does)."""
+        return self._may_idle and all(
+            t.idle and t.null_space(state) is None  # type: ignore[attr-defined]
+            for t in self.tasks
+        )
 
     def __repr__(self) -> str:
         return f"Level({[t.name for t in self.tasks]}, weights={list(self.weights)})"
