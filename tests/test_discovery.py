@@ -108,6 +108,20 @@ def test_unexcited_direction_is_unknown_even_on_an_exact_linear_plant() -> None:
     assert not still.certified
 
 
+def test_a_barely_moved_joint_is_not_excited() -> None:
+    # a joint held near its limit: 1e-4 of the others' motion (1e-8 of the excitation)
+    # with 0.3 px noise; its estimate must not blow up σ₁ (and with it the thresholds)
+    J = _plant(8, 6, [1000, 800, 300, 200, 100, 50])
+    rng = np.random.default_rng(11)
+    H = 0.01 * rng.normal(size=(64, 6))
+    H[:, 5] *= 1e-4
+    Y = H @ J.T + np.diff(0.3 * rng.normal(size=(65, 8)), axis=0)
+    fit = fit_window(H, Y)
+    assert fit.singular_values[0] < 2.0 * 1000.0
+    v = certify(fit, 1, directions=np.eye(6)[:, 5:], **RULE)
+    assert not v.certified and v.upper > 1e3
+
+
 def test_information_law() -> None:
     assert information_needed(0.3, 4.0, 8, 1, 3.0) == pytest.approx(
         (null_bound_constant(8, 1, 3.0) * 0.3 / 4.0) ** 2

@@ -45,8 +45,10 @@ from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.estimation.noncentral import norm_lower_bound, norm_upper_bound
 
 #: Directions whose window excitation is below this fraction of the largest are
-#: treated as not excited (their estimate is set to 0 and their variance is huge).
-EXCITED_RTOL = 1e-10
+#: treated as not excited (their estimate is set to 0 and their variance is huge). At
+#: 1e-10 a joint held on its limit for a window (1e-8 relative) got 2.3e6 px/rad from
+#: 0.3 px of misfit, and that σ₁ made the count threshold certify 5 of 6 directions.
+EXCITED_RTOL = 1e-6
 
 #: Default horizon of a statement, pairs (twice the default check interval).
 HORIZON = 10.0
