@@ -6,22 +6,27 @@ Composition (numpy only):
   without a detector (its ρ, its prior), unchanged: it drives the task;
 - the evidence is a window of the last ``window`` (Δθ, Δx) pairs with its own
   memory; at every ``refresh``-th pair it is fitted over nested recent lengths
-  (``window``/8 … ``window``, the shorter follow a drifting plant, the longer hold
-  more information) by :func:`~sparedof.estimation.evidence.fit_window`;
-- a detection is the largest k whose k trailing directions some fit certifies
+  (``window``/16 … ``window``, at least 6 n + 8: the shorter follow a drifting plant,
+  the longer hold more information) by
+  :func:`~sparedof.estimation.evidence.fit_window`;
+- a detection is the largest k whose k trailing directions two fits certify
   (:func:`~sparedof.estimation.evidence.certify`), ``confirm`` checks in a row.
-  Once latched, N follows the certified trailing subspace of the freshest fit that
-  renews the statement (closest basis to the latched one); it is released when a
-  fit shows ‖J N‖ above the threshold with confidence (the spared span moves the
-  task) or when the plant has moved ``stale`` rad (``stale_along`` along N) since it
-  was last renewed (then a check runs at once, whatever ``refresh``);
+  Once latched, N follows the freshest subspace two fits certify at the keep rule
+  (closest basis to the latched one); it is released when the shortest constant fit
+  and a drifting fit show ‖J N‖ above the keep threshold with confidence (the spared
+  span moves the task), when a renewal failed and the plant has since moved half of
+  ``stale``, or when it has moved ``stale`` rad (``stale_along`` along N) since the
+  last renewal (then a check runs at once, whatever ``refresh``);
+- :attr:`spared_step` bounds how far the levels below may move along N per pair
+  (the stack applies it: ``Task.spared_speed``, ``sparedof.resolve.spared_motion``);
 - designed excitation: :meth:`excitation_request` names the not-yet-decided
-  trailing directions and an amplitude for each, min(a_max, budget / upper bound
-  of ‖J v‖) (at least a_max · ``min_fraction``): motion along a truly redundant
+  trailing directions and an amplitude for each, min(a_max, budget / one-σ upper
+  bound of ‖J v‖) (at least a_max · ``min_fraction``; along a latched N no more than
+  its renewal needs): motion along a truly redundant
   direction costs the task nothing, so its amplitude grows as the evidence says the
   candidate is right; a direction that moves the task is excited only at the image
   cost ``budget``. The adaptive servo adds it to its command
-  (``sparedof.tasks.AdaptiveVisualServo``). Once certified it stops.
+  (``sparedof.tasks.AdaptiveVisualServo``; along N after the whole stack).
 
 What is spared is a certified statement (docs/notes/discovery.md): with
 probability about 1 − e^{−z²/2} per check, each spared direction moves the task
@@ -95,7 +100,7 @@ class CertifiedEstimator:
         budget: image cost of the designed excitation per direction, task units
             (default 0.3 px).
         amplitude: a_max, largest excitation amplitude per direction, rad | m
-            (default 0.01).
+            (default 0.03).
         min_fraction: smallest amplitude as a fraction of a_max (default 0.1).
         identify: excite every joint direction at a_max until the shortest
             evidence window is full (an identification phase, as uncalibrated visual
