@@ -48,12 +48,17 @@ def quick() -> bool:
     return "--quick" in sys.argv[1:] or os.environ.get("SPAREDOF_BENCH_QUICK", "") == "1"
 
 
+def out_root() -> Path:
+    """The benchmarks' output folder: ``$SPAREDOF_BENCH_OUT`` or ``out/bench`` (never the
+    tracked tree, even with ``--record``)."""
+    return Path(os.environ.get("SPAREDOF_BENCH_OUT") or str(ROOT / "out" / "bench"))
+
+
 def results_path() -> Path:
     """Where :meth:`Bench.write` writes by default (see the module docstring)."""
     if recording():
         return RESULTS
-    out = os.environ.get("SPAREDOF_BENCH_OUT") or str(ROOT / "out" / "bench")
-    return Path(out) / "RESULTS.md"
+    return out_root() / "RESULTS.md"
 
 
 @dataclass

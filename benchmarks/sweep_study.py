@@ -53,10 +53,11 @@ def slug(label: str) -> str:
 
 
 def out_folder(args: argparse.Namespace, study: str) -> Path:
-    """``--out``, or ``<the bench results' folder>/<study>``."""
-    from benchmarks.harness import results_path
+    """``--out``, or ``<the benchmarks' output folder>/<study>`` (``out/bench``: run
+    records never go to the tracked tree, with ``--record`` neither)."""
+    from benchmarks.harness import out_root
 
-    return Path(args.out) if args.out else results_path().parent / study
+    return Path(args.out) if args.out else out_root() / study
 
 
 def importable(fn: Callable[..., Any]) -> Callable[..., Any]:
