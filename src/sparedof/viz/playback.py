@@ -491,11 +491,11 @@ def serve(html: str, block: bool = True) -> Any:
     from sparedof.viz.server import PageServer
 
     server = PageServer(html)
-    until = "Ctrl-C to stop" if block else "until closed"
-    print(f"sparedof: playing back at {server.web_url} ({until})", flush=True)
     if not block:
+        print(f"sparedof: playing back at {server.web_url} (until closed)", flush=True)
         return server
-    try:
+    try:  # from the line on: a Ctrl-C right after it must still stop cleanly
+        print(f"sparedof: playing back at {server.web_url} (Ctrl-C to stop)", flush=True)
         while server.running:
             time.sleep(0.5)
     except KeyboardInterrupt:
