@@ -45,7 +45,15 @@ from typing import Any
 import numpy as np
 
 from benchmarks.harness import Bench, quick
-from benchmarks.sweep_study import Job, add_arguments, ok_records, out_folder, run_study, slug
+from benchmarks.sweep_study import (
+    Job,
+    add_arguments,
+    apply_flags,
+    ok_records,
+    out_folder,
+    run_study,
+    slug,
+)
 from sparedof.scenario import find_task_file
 from sparedof.subspace import largest_angle_deg, null_space
 
@@ -237,10 +245,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--duration", type=float, default=None, help="simulated time, s")
     add_arguments(ap)
     args = ap.parse_args(argv)
-    if args.record:
-        os.environ["SPAREDOF_BENCH_RECORD"] = "1"
-    if args.quick:
-        os.environ["SPAREDOF_BENCH_QUICK"] = "1"  # the harness's short timings
+    apply_flags(args)
     cases = [c for c in _cases(args.cases) if not args.only or args.only in c[1]]
     if quick():
         cases = [c for c in _cases("paper") if c[1] in QUICK]

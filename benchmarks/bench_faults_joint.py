@@ -29,7 +29,15 @@ from typing import Any
 import numpy as np
 
 from benchmarks.harness import Bench, interleaved, paired_ratio, quick
-from benchmarks.sweep_study import Job, add_arguments, ok_records, out_folder, run_study, slug
+from benchmarks.sweep_study import (
+    Job,
+    add_arguments,
+    apply_flags,
+    ok_records,
+    out_folder,
+    run_study,
+    slug,
+)
 from sparedof.scenario import find_task_file, load_scenario
 
 CASES: list[tuple[str, dict[str, Any]]] = [
@@ -174,10 +182,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--record", action="store_true", help="write benchmarks/RESULTS.md")
     add_arguments(ap)
     args = ap.parse_args(argv)
-    if args.record:
-        os.environ["SPAREDOF_BENCH_RECORD"] = "1"
-    if args.quick:
-        os.environ["SPAREDOF_BENCH_QUICK"] = "1"  # the harness's short timings
+    apply_flags(args)
     fast = quick()
     cases = [c for c in CASES if c[0] in QUICK] if fast else CASES
     fault_at, duration = (8.0, 20.0) if fast else (15.0, 50.0)

@@ -43,7 +43,15 @@ from typing import Any
 import numpy as np
 
 from benchmarks.harness import Bench, quick
-from benchmarks.sweep_study import Job, add_arguments, ok_records, out_folder, run_study, slug
+from benchmarks.sweep_study import (
+    Job,
+    add_arguments,
+    apply_flags,
+    ok_records,
+    out_folder,
+    run_study,
+    slug,
+)
 from sparedof.estimation import JacobianEstimator
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -273,10 +281,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--record", action="store_true", help="write benchmarks/RESULTS.md")
     add_arguments(ap)
     args = ap.parse_args(argv)
-    if args.record:
-        os.environ["SPAREDOF_BENCH_RECORD"] = "1"
-    if args.quick:
-        os.environ["SPAREDOF_BENCH_QUICK"] = "1"  # the harness's short timings
+    apply_flags(args)
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     fast = quick()
     dts = (0.033,) if fast else (0.033, 0.01)

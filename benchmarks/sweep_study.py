@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import importlib
+import os
 import shutil
 import sys
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -30,6 +31,15 @@ __all__ = ["add_arguments", "importable", "ok_records", "out_folder", "run_study
 
 Job = tuple[str, dict[str, Any]]
 """(sub-folder, keyword arguments of ``run_sweep``) of one sweep of a study."""
+
+
+def apply_flags(args: argparse.Namespace) -> None:
+    """``--record`` and ``--quick`` of a study's own parser, as the harness reads them
+    (``SPAREDOF_BENCH_RECORD``, ``SPAREDOF_BENCH_QUICK``)."""
+    if getattr(args, "record", False):
+        os.environ["SPAREDOF_BENCH_RECORD"] = "1"
+    if getattr(args, "quick", False):
+        os.environ["SPAREDOF_BENCH_QUICK"] = "1"  # the harness's short timings
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:

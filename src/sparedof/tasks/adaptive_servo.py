@@ -531,22 +531,24 @@ def _feedforward_mode(name: str, value: str | bool) -> str:
 _SHARED: dict[tuple[str, int], np.ndarray] = {}
 
 
-def _all_true(m: int) -> np.ndarray:
-    """A shared read-only all-True mask of length m."""
-    a = _SHARED.get(("true", m))
+def _shared_ones(n: int, dtype: type) -> np.ndarray:
+    """A shared read-only vector of n ones of ``dtype`` (built once per size)."""
+    key = (dtype.__name__, n)
+    a = _SHARED.get(key)
     if a is None:
-        a = _SHARED[("true", m)] = np.ones(m, dtype=bool)
+        a = _SHARED[key] = np.ones(n, dtype=dtype)
         a.flags.writeable = False
     return a
+
+
+def _all_true(m: int) -> np.ndarray:
+    """A shared read-only all-True mask of length m."""
+    return _shared_ones(m, bool)
 
 
 def _ones(p: int) -> np.ndarray:
     """A shared read-only integer vector of ones (every gap 1)."""
-    a = _SHARED.get(("ones", p))
-    if a is None:
-        a = _SHARED[("ones", p)] = np.ones(p, dtype=int)
-        a.flags.writeable = False
-    return a
+    return _shared_ones(p, int)
 
 
 def _raw_jacobian(estimator: Any) -> np.ndarray:
