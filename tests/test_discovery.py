@@ -182,6 +182,31 @@ def test_release_when_the_spared_direction_starts_moving_the_task() -> None:
     assert est.rank == 4 or largest_angle_deg(est.redundant_directions, null_space(J2)) < 4.0
 
 
+def test_motion_without_data_ages_the_statement_and_releases_it() -> None:
+    """Pairs with rows missing are no evidence, but the plant moved: the latched statement
+    is no longer fresh (the levels below get only what is left of its budget) and is
+    released at half the stale budget, never renewed from a window that did not see
+    the new configuration (ur3 at 0.3 px: 1.3 s of rejected frames, 87° off)."""
+    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+    est = CertifiedEstimator(np.zeros((8, 5)))
+    _feed(est, J, 500, 0.0, 1)
+    N = est.redundant_directions
+    assert N.shape[1] == 2 and est.spared_step > 0.0
+    window = est.fits()[-1].samples
+    blind = np.zeros(8, dtype=bool)
+    step = 0.004 * N[:, 0]  # along N, below the stale_along budget per step
+    moved = 0.0
+    for _ in range(200):
+        if not est.redundant_directions.shape[1]:
+            break
+        est.update(step, np.full(8, np.nan), rows=blind)
+        moved += 0.004
+    assert est.redundant_directions.shape[1] == 0
+    assert moved <= est.stale_along + 2.0 * est.amplitude * np.sqrt(5)  # budget + excursion
+    assert est.detections[-1].kind == "release"
+    assert est.fits()[-1].samples == window  # nothing entered the window
+
+
 def test_identification_request_and_bad_input() -> None:
     est = CertifiedEstimator(np.zeros((4, 3)))
     D, a = est.excitation_request()
@@ -207,3 +232,31 @@ def test_servo_without_prior_identifies_and_excites() -> None:
     assert Jt.shape == (4 + 5, 5)  # the identification rows: every joint direction
     assert servo.error(State(0.02, q + 1e-3)).shape == (9,)
     assert servo.metrics()["error"].shape == (4,)
+
+
+def test_servo_tells_the_estimator_the_joints_moved_while_it_saw_nothing() -> None:
+    """Every point missing (or rejected) for longer than the bridge: the servo still hands
+    the motion to the estimator (rows all False), and a latched span it cannot renew is
+    released once the plant has moved from where it was certified."""
+    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+    est = CertifiedEstimator(np.zeros((8, 5)))
+    _feed(est, J, 500, 0.0, 1)
+    N = est.redundant_directions.copy()
+    assert N.shape[1] == 2
+    blind = {"on": False}
+
+    def sensor(s: State) -> np.ndarray:
+        return np.full(8, np.nan) if blind["on"] else J @ s.q
+
+    servo = AdaptiveVisualServo(sensor, np.zeros(8), estimator=est, gain=5.0)
+    q = np.zeros(5)
+    for i in range(3):
+        servo.observe(State(0.02 * i, q))
+    blind["on"] = True
+    for i in range(3, 40):
+        q = q + 0.004 * N[:, 0]
+        servo.observe(State(0.02 * i, q))
+        if not est.redundant_directions.shape[1]:
+            break
+    assert est.redundant_directions.shape[1] == 0, "a statement held 0.15 rad away, unseen"
+    assert servo.metrics()["idle"] == 1

@@ -218,7 +218,8 @@ class CertifiedEstimator:
             rows: None, or (m,) bool: the rows of Δx with data (as
                 :meth:`JacobianEstimator.update`). A pair without data on every row
                 updates the control estimate's rows that have it and is no evidence:
-                the window keeps complete pairs only (docs/notes/trackers.md).
+                the window keeps complete pairs only (docs/notes/trackers.md). Its
+                motion still counts against a latched statement (no row: only that).
             frames: sensor periods the pair spans (passed to the control estimate).
 
         Returns:
@@ -229,9 +230,11 @@ class CertifiedEstimator:
         """
         # validates before any change
         accepted = self._control.update(dtheta, dx, rows=rows, frames=frames)
-        if rows is not None and not np.all(rows):
-            return accepted  # not every row has data: nothing for the window
         h = np.asarray(dtheta, dtype=float)
+        if rows is not None and not np.all(rows):
+            # not every row has data: nothing for the window, but the plant moved
+            self._moved_blind(h)
+            return accepted
         i = self._next
         self._H[i] = h
         self._Y[i] = np.asarray(dx, dtype=float)
@@ -252,6 +255,21 @@ class CertifiedEstimator:
         if not self._pairs % self.refresh or (latched and self._is_stale()):
             self._check()
         return accepted
+
+    def _moved_blind(self, h: np.ndarray) -> None:
+        """A step with no complete pair: the latched statement cannot be renewed from it,
+        but the plant moved away from where the statement was made. It is no longer
+        fresh (the levels below get only what is left of its budget, ``spared_step``),
+        and it is released where a failed renewal would be (measured: ur3 at 0.3 px,
+        its gate rejecting for 1.3 s while the posture moved the arm 0.11 rad along a
+        span that had turned 87° off)."""
+        if not self._N.shape[1]:
+            return
+        self._fresh = False
+        self._drift_q += h
+        self._moved = float(np.linalg.norm(self._drift_q))
+        if self._moved - self._excursion >= 0.5 * self.stale or self._is_stale():
+            self.release()
 
     def _recent(self, L: int) -> tuple[np.ndarray, np.ndarray]:
         """The last L pairs, oldest first."""

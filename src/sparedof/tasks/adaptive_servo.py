@@ -353,13 +353,14 @@ class AdaptiveVisualServo(Task):
         self._events(t)
 
     def _masked_step(self, dq: np.ndarray, dx: np.ndarray, both: np.ndarray) -> bool:
-        """One step on the rows of the points trusted at both ends (none: no step)."""
-        if not both.any():
-            return False
+        """One step on the rows of the points trusted at both ends (none: no step, but
+        an estimator that takes row masks is still told the joints moved)."""
         est = self.estimator
         rows = np.repeat(both, self.point_size)
         if self._takes_rows:  # the rows without data at both ends are no evidence
             return bool(est.update(dq, dx, rows=rows))
+        if not both.any():
+            return False
         # an estimator without row masks: Δx := Ĵ Δθ there (a zero innovation)
         return bool(est.update(dq, np.where(rows, dx, _raw_jacobian(est).dot(dq))))
 
