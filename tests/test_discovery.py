@@ -260,3 +260,42 @@ def test_servo_tells_the_estimator_the_joints_moved_while_it_saw_nothing() -> No
             break
     assert est.redundant_directions.shape[1] == 0, "a statement held 0.15 rad away, unseen"
     assert servo.metrics()["idle"] == 1
+
+
+def test_a_span_released_unseen_stays_out_of_the_control_estimate_until_shown_to_matter() -> None:
+    """Released for want of evidence (the plant moved unseen), the span is not inverted
+    by the servo (J keeps it truncated) and not spared either; once a fit shows it moves
+    the task, it rejoins J (the xarm7 noise-free: a damped inverse of the just released
+    directions commanded 3-5 rad/s)."""
+    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+    est = CertifiedEstimator(np.zeros((8, 5)))
+    _feed(est, J, 500, 0.1, 1)  # under noise: the control estimate is noise along N
+    N = est.redundant_directions.copy()
+    assert N.shape[1] == 2
+    blind = np.zeros(8, dtype=bool)
+    for _ in range(200):
+        if not est.redundant_directions.shape[1]:
+            break
+        est.update(0.004 * N[:, 0], np.full(8, np.nan), rows=blind)
+    assert est.rank == 5  # nothing spared ...
+    assert np.allclose(est.J @ N, 0.0)  # ... and nothing of the released span inverted
+    assert np.linalg.norm(est.control.J @ N) > 1.0  # (the control estimate's noise there)
+    J2 = J + 400.0 * np.outer(np.random.default_rng(1).normal(size=8) / 3, N[:, 0])
+    _feed(est, J2, 200, 0.0, 6)  # now the span moves the task: shown, it rejoins J
+    assert np.linalg.norm(est.J @ N[:, 0]) > 100.0
+
+
+def test_long_windows_do_not_renew_what_a_fresher_one_shows_moves_the_task() -> None:
+    """Two long fits that agree remember a configuration the plant has left: a renewal
+    (or detection) is refused when a shorter window shows the span moves the task (the
+    paper arm at 0.1 px, seed 9: 512-pair fits renewed a span 10° off)."""
+    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+    est = CertifiedEstimator(np.zeros((8, 5)), stale=10.0, stale_along=10.0)  # no stale release
+    _feed(est, J, 600, 0.1, 1)
+    N = est.redundant_directions.copy()
+    assert N.shape[1] == 2
+    J2 = J + 80.0 * np.outer(np.random.default_rng(2).normal(size=8) / 3, N[:, 0])
+    _feed(est, J2, 40, 0.1, 7)  # a fresh 32-pair window sees it, the 512-pair ones hardly
+    held = est.redundant_directions
+    # (before: still held, ‖J N‖ = 87 px/rad against a tilt threshold of 0.07 · 600)
+    assert held.shape[1] == 0 or np.linalg.norm(J2 @ held) < 0.07 * 600

@@ -107,3 +107,36 @@ def test_too_few_features_idle_and_say_so(rig) -> None:
     # level leaves below is the resolution's rule)
     np.testing.assert_array_equal(v[[0, 1, 3]], np.zeros(3))
     assert est.steps == 0
+
+
+def test_an_untrusted_point_is_servoed_on_its_prediction(rig) -> None:
+    """A missing point keeps its Jacobian rows, with the error of its prediction from
+    where it was last trusted, x_d − (x_a + Ĵ (θ − θ_a)): dead reckoning, not a free
+    point the other points' servoing (or the levels below) may sweep away."""
+    gone = {"on": False}
+
+    def sensor(state):
+        x = rig.features.value(state.q).copy()
+        if gone["on"]:
+            x[0:2] = np.nan  # point 1 in camera 1
+        return x
+
+    est = JacobianEstimator(J0, rho=0.8)
+    servo = AdaptiveVisualServo(sensor, rig.target, est, gain=10.0, damping=20.0, feedforward="off")
+    q = rig.q0.copy()
+    for k in range(40):
+        servo.observe(State(k * DT, q))
+        q = q + 0.01 * np.sin(0.3 * k + np.arange(4))
+    q_a = q - 0.01 * np.sin(0.3 * 39 + np.arange(4))
+    x_a = rig.features.value(q_a)[0:2]  # where it was last trusted (step 39)
+    gone["on"] = True
+    state = State(40 * DT, q)
+    servo.observe(state)
+    assert servo.metrics()["used"].tolist() == [0, 1, 1, 1]
+    J_hat = np.asarray(est.estimate)
+    predicted = x_a + J_hat[0:2] @ (q - q_a)
+    e = servo.error(state)
+    assert np.allclose(e[0:2], rig.target(state.t)[0:2] - predicted, atol=1e-9)
+    assert np.allclose(servo.jacobian(state)[0:2], np.asarray(est.J)[0:2])  # rows kept
+    x = rig.features.value(q)
+    assert np.allclose(e[2:], rig.target(state.t)[2:] - x[2:])

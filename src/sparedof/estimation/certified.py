@@ -16,7 +16,9 @@ Composition (numpy only):
   and a drifting fit show ‖J N‖ above the keep threshold with confidence (the spared
   span moves the task), when a renewal failed and the plant has since moved half of
   ``stale``, or when it has moved ``stale`` rad (``stale_along`` along N) since the
-  last renewal (then a check runs at once, whatever ``refresh``);
+  last renewal (then a check runs at once, whatever ``refresh``); a step without a
+  complete pair counts its motion too. A span released for want of evidence (not
+  shown to move the task) stays out of :attr:`J` until a fit shows it does;
 - :attr:`spared_step` bounds how far the levels below may move along N per pair
   (the stack applies it: ``Task.spared_speed``, ``sparedof.resolve.spared_motion``);
 - designed excitation: :meth:`excitation_request` names the not-yet-decided
@@ -183,6 +185,7 @@ class CertifiedEstimator:
         self._pairs = 0
         self._N = np.zeros((n, 0))
         self._N.flags.writeable = False
+        self._frozen = self._N  # released for want of evidence: not inverted (J)
         self._events: list[DetectionEvent] = []
         self._pending_k = 0
         self._pending = 0
@@ -269,7 +272,7 @@ class CertifiedEstimator:
         self._drift_q += h
         self._moved = float(np.linalg.norm(self._drift_q))
         if self._moved - self._excursion >= 0.5 * self.stale or self._is_stale():
-            self.release()
+            self._release(freeze=True)
 
     def _recent(self, L: int) -> tuple[np.ndarray, np.ndarray]:
         """The last L pairs, oldest first."""
@@ -305,6 +308,7 @@ class CertifiedEstimator:
                 best = (j, N)
                 break
         if k == 0:
+            self._thaw(fits, kw)
             self._detect(*best)
         else:
             self._latched(best[0], best[1], fits, kw)
@@ -343,7 +347,7 @@ class CertifiedEstimator:
                 if not first.certified:
                     continue
                 second = _verdict(other, j, directions=T, rule=kw)
-                if second.certified:
+                if second.certified and not _fresher_disagrees(fits, f, other, T, kw):
                     upper = max(first.upper, second.upper)
                     self._margin = 1.0 - upper / first.threshold
                     return T
@@ -405,7 +409,23 @@ class CertifiedEstimator:
         # after a failed renewal turned the null space by 11°)
         left = self._moved - self._excursion >= 0.5 * self.stale
         if against or left or self._is_stale():
-            self.release()
+            self._release(freeze=not against)
+
+    def _thaw(self, fits: list[WindowFit], kw: dict[str, float]) -> None:
+        """A frozen span (released for want of evidence: stale, or moved unseen) rejoins
+        the control estimate once a fit shows it moves the task by more than the
+        threshold. Until then the servo does not invert it: just after a release its
+        directions are what Ĵ knows least, and a damped inverse turned them into
+        3-5 rad/s on the xarm7 noise-free (docs/notes/discovery.md)."""
+        F = self._frozen
+        if not F.shape[1]:
+            return
+        if any(
+            _verdict(f, F.shape[1], directions=F, rule=kw).reason == "candidate moves the task"
+            for f in fits
+        ):
+            self._frozen = np.zeros((self._n, 0))
+            self._Jc = self._svc = None
 
     def _is_stale(self) -> bool:
         """Whether the plant moved ``stale`` rad, or ``stale_along`` rad along the latched
@@ -430,13 +450,20 @@ class CertifiedEstimator:
         self._Jc = self._svc = None
         if kind is not None:
             self._events.append(DetectionEvent(self._pairs, kind, Q, "certified"))
+        self._frozen = np.zeros((self._n, 0))
 
     def release(self) -> None:
         """Drop the latched redundancy (records a release event)."""
+        self._release(freeze=False)
+
+    def _release(self, freeze: bool) -> None:
+        """Drop the latched N; with ``freeze``, :attr:`J` keeps it truncated until the
+        evidence shows it moves the task (:meth:`_thaw`) or a detection replaces it."""
         if self._N.shape[1] == 0:
             return
         N = np.zeros((self._n, 0))
         N.flags.writeable = False
+        self._frozen = self._N if freeze else N
         self._N = N
         self._moved = 0.0
         self._drift_q = np.zeros(self._n)
@@ -485,6 +512,13 @@ class CertifiedEstimator:
         if k and self.maintain:  # keep the certificate fresh along what is spared
             D = np.hstack([D, self._N])
             amps = np.concatenate([amps, self._maintained(fits, kw)])
+        # latched, the excitation's whole excursion 2‖a‖ spends at most half the stale
+        # budget: a statement holds near where it was made, and the ±a offsets move the
+        # plant around it (robots/zoo/narrow7: 4 latched directions at 0.03 rad each,
+        # an excursion of 0.12 rad, turned its true null space 10° about the statement)
+        total = float(np.linalg.norm(amps))
+        if k and total > 0.25 * self.stale:
+            amps = amps * (0.25 * self.stale / total)
         self._request = (D, amps)
         # the largest net excursion the excitation can add since the last renewal
         self._excursion = max(self._excursion, 2.0 * float(np.linalg.norm(amps)))
@@ -530,11 +564,16 @@ class CertifiedEstimator:
     # ------------------------------------------------------------------ state
     @property
     def J(self) -> np.ndarray:
-        """(m, n) control estimate truncated to the latched rank, Ĵ (I − N Nᵀ), read-only."""
+        """(m, n) control estimate truncated to the latched rank, Ĵ (I − N Nᵀ), read-only;
+        after a release for want of evidence (stale, or moved unseen), truncated to the
+        released span instead until a fit shows it moves the task: a direction is
+        inverted by the servo only when the evidence says it matters."""
         c = self._Jc
         if c is None:
             Jr = self._control.J
             N = self._N
+            if not N.shape[1]:
+                N = self._frozen  # released for want of evidence: still not inverted
             c = Jr - (Jr @ N) @ N.T if N.shape[1] and not self._paused else np.array(Jr)
             c.flags.writeable = False
             self._Jc = c
@@ -692,6 +731,24 @@ def _verdict(
         confidence=rule["confidence"],
         directions=directions,
         guard_weak=bool(rule.get("guard_weak", 1.0)),
+    )
+
+
+def _fresher_disagrees(
+    fits: list[WindowFit], f: WindowFit, other: WindowFit, T: np.ndarray, rule: dict[str, float]
+) -> bool:
+    """Whether a constant fit of a shorter (fresher) window than both f and other shows
+    that T moves the task: long windows remember a configuration the plant has left,
+    and their agreement is no statement about now (paper arm at 0.1 px, seed 9: the
+    512-pair fits renewed a span at ‖Ĵ T‖ ≈ 0.5 ± 1 px/rad while the 32–128-pair fits,
+    and the truth, had 45 px/rad: 10° off). Constant fits only: a drifting fit's
+    extrapolated end point is 4 times as noisy, and asking it too made the Panda at
+    0.3 px fail renewals it should pass (12 detect/release events in 30 s)."""
+    shortest = min(f.samples, other.samples)
+    return any(
+        _verdict(g, T.shape[1], directions=T, rule=rule).reason == "candidate moves the task"
+        for g in fits
+        if g.samples < shortest and not g.drift
     )
 
 
