@@ -45,7 +45,7 @@ import numpy as np
 from sparedof.checks import positive
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.estimation.covariance import CovarianceKind
-from sparedof.estimation.detectors import DetectionEvent
+from sparedof.estimation.detectors import STALE_ALONG_RAD, STALE_RAD, DetectionEvent
 from sparedof.estimation.estimator import JacobianEstimator
 from sparedof.estimation.evidence import (
     Verdict,
@@ -129,8 +129,8 @@ class CertifiedEstimator:
         confidence: float = 3.0,
         confirm: int = 2,
         grow_confirm: int = 4,
-        stale: float = 0.15,
-        stale_along: float = 0.05,
+        stale: float = STALE_RAD,
+        stale_along: float = STALE_ALONG_RAD,
         budget: float = 0.3,
         amplitude: float = 0.03,
         min_fraction: float = 0.1,

@@ -11,7 +11,9 @@ updates (:meth:`Detector.observe`). Each check runs four steps:
    consecutive checks where ‖Ĵ N‖ exceeds ``release_ratio`` times the smallest kept
    singular value (the larger of now and at the latch) and ``release_growth``
    times its value at the latch: motion along N produced sensor change that the
-   truncated Ĵ cannot explain. Detection may start again ``min_steps`` later;
+   truncated Ĵ cannot explain. A latch a check can neither renew nor release
+   (below) is released once the plant has moved ``stale`` rad (``stale_along``
+   along N) since it was last renewed. Detection may start again ``min_steps`` later;
 3. **propose**: :meth:`Detector.propose` gives candidate subspaces, most
    directions first; each is split by the excitation gate (:meth:`Detector.gate`)
    into a redundant part and an unknown part, and the first whose redundant part
@@ -62,6 +64,17 @@ uncertainty u(T) ≈ σ̂ (2 m λ_max(Tᵀ C T))^½ with ``confidence`` z:
 Noise-free, u = 0 and all of this reduces to the rules above. Without enough
 excitation along the null direction against the noise, nothing is detected rather
 than something false.
+
+A latch is a statement made with evidence, and it holds only near where the evidence
+was. A check *renews* it when it re-estimates N (tracking) or, noise-free, tests Ĵ N
+directly against the release rule. Under noise, a check that can neither track nor
+release (z·u(N) above both thresholds: the data no longer say where the null space
+is, nor that N moves the task) renews nothing; if the plant has moved ``stale`` rad,
+or ``stale_along`` rad along N, since the last renewal (``EstimateSnapshot.motion``
+summed over the checks since, including any the estimator skipped), the latch is
+released. The certified estimator's rule for a statement whose renewal failed, with
+its budget (docs/notes/trackers.md: measured on the paper arm, a latch frozen this
+way while the posture swung turned 33° from the truth).
 """
 
 from __future__ import annotations
@@ -78,6 +91,8 @@ from sparedof.estimation.snapshot import EstimateSnapshot
 
 __all__ = [
     "DETECTORS",
+    "STALE_ALONG_RAD",
+    "STALE_RAD",
     "DetectionEvent",
     "Detector",
     "DetectorName",
@@ -87,6 +102,13 @@ __all__ = [
     "Spectrum",
     "make_detector",
 ]
+
+
+#: Net joint motion since the last renewal after which a statement is stale, rad
+#: (the certified estimator's ``stale``; a latch whose renewal failed gets half).
+STALE_RAD = 0.15
+#: The same along the latched directions (the motion that turns a null space fastest).
+STALE_ALONG_RAD = 0.05
 
 
 @dataclass(frozen=True)
@@ -175,6 +197,15 @@ class Detector:
         grow_confirm: the same for adding directions to a latched redundancy.
         confidence: z, how many estimated noise levels (see module doc) a
             judgement must clear when the estimator has seen sensor noise.
+        stale: net joint motion ‖ΣΔθ‖ since the last renewal after which a latch no
+            check could renew is released, rad | m (module doc; default half of
+            STALE_RAD, the certified estimator's budget after a failed renewal).
+        stale_along: the same along the latched N, ‖Nᵀ ΣΔθ‖, rad | m.
+
+    Attributes:
+        unrenewed: True while latched after a check that could neither renew nor
+            release the latch (module doc); the estimator then calls :meth:`age`
+            after every update until the next check.
 
     Raises:
         ConfigurationError: an option that is not a positive number (integer
@@ -201,6 +232,8 @@ class Detector:
         confirm: int = 2,
         grow_confirm: int = 6,
         confidence: float = 3.0,
+        stale: float = 0.5 * STALE_RAD,
+        stale_along: float = STALE_ALONG_RAD,
     ) -> None:
         self.refresh = positive("refresh", refresh, integer=True)
         self.min_steps = positive("min_steps", min_steps, integer=True)
@@ -213,6 +246,8 @@ class Detector:
         self.confirm_count = positive("confirm", confirm, integer=True)
         self.grow_confirm = positive("grow_confirm", grow_confirm, integer=True)
         self.confidence = positive("confidence", confidence)
+        self.stale = positive("stale", stale)
+        self.stale_along = positive("stale_along", stale_along)
         self.bind(0)
 
     # state -----------------------------------------------------------------
@@ -228,6 +263,9 @@ class Detector:
         self._pending = 0
         self._pending_k = -1
         self._vectors_needed = False  # at the last check
+        self._tracked = False  # whether the last check re-estimated N
+        self.unrenewed = False  # latched, and the last check could not renew it
+        self._drift = np.zeros(n)  # net joint motion since the latch was last renewed
 
     @property
     def directions(self) -> np.ndarray:
@@ -251,6 +289,7 @@ class Detector:
         self._N = np.zeros((self._n, 0))
         self._hits = 0
         self._pending = 0
+        self.unrenewed = False
         self._quiet_until = step + self.min_steps
         return DetectionEvent(step, "release", _frozen(self._N), self.name, _frozen(self._unknown))
 
@@ -262,6 +301,8 @@ class Detector:
             A detection or release event, or None.
         """
         step = snap.step
+        if snap.motion is not None:  # the motion since the last call (estimator: check)
+            self._drift += snap.motion
         if step % self.refresh or step < self._quiet_until:
             return None
         spectrum = self._spectrum(snap)
@@ -273,9 +314,36 @@ class Detector:
                     return self.release(step)
             else:
                 self._hits = 0
+            self.unrenewed = not (self._tracked or not snap.noisy)  # module doc
+            if not self.unrenewed:
+                self._drift[:] = 0.0
+            elif self._stale(None):
+                return self.release(step)
         if step < self.min_steps:
             return None
         return self.confirm(snap, self._best_proposal(snap, spectrum))
+
+    def age(self, motion: np.ndarray, step: int) -> DetectionEvent | None:
+        """Between checks, after one that could not renew the latch (:attr:`unrenewed`):
+        release it at once if the plant has moved the stale budget since its last
+        renewal, ``motion`` (n,) being the net joint motion since that check, rad | m.
+
+        Returns:
+            The release event, or None.
+        """
+        if self.unrenewed and self.latched and self._stale(motion):
+            return self.release(step)
+        return None
+
+    def _stale(self, motion: np.ndarray | None) -> bool:
+        """Whether the net joint motion since the last renewal (plus ``motion``, since
+        the last check) reached ``stale`` rad, or ``stale_along`` rad along N."""
+        drift = self._drift if motion is None else self._drift + motion
+        along = self._N.T.dot(drift)
+        return (
+            math.sqrt(float(drift.dot(drift))) >= self.stale
+            or math.sqrt(float(along.dot(along))) >= self.stale_along
+        )
 
     def _spectrum(self, snap: EstimateSnapshot) -> Spectrum:
         """The SVD of Ĵ, without the vectors when this check cannot need them."""
@@ -315,6 +383,7 @@ class Detector:
         tracking = self.track and top > 0.0 and sig[r] < self.track_gap * top
         if tracking and snap.noisy:
             tracking = self.confidence * snap.uncertainty(Vt[r:].T) < self.release_ratio * top
+        self._tracked = tracking
         if tracking:
             T = Vt[r:].T  # trailing subspace (n, k + u)
             if u:
@@ -375,6 +444,8 @@ class Detector:
         N, J = proposal.directions, snap.J
         self._N, self._unknown = N, proposal.unknown
         self._hits = 0
+        self._drift[:] = 0.0
+        self.unrenewed = False
         kept = _kept_singular_values(J, N)
         self._ref_sigma = float(kept.min()) if kept.size else 0.0
         self._ref_along = _norm2(J.dot(N))

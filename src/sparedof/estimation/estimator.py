@@ -181,6 +181,7 @@ class JacobianEstimator:
         self._row = 0
         self._dstacked = np.empty_like(self._stacked)
         self._excitation = ExcitationMeter(n) if with_detector else None
+        self._motion = np.zeros(n)  # net Δθ since the last check while latched, rad | m
         self._error = ErrorCovariance(n, self._stacked[m:]) if with_detector else None
         self._groups = RowGroups(m, n)  # rows with a P of their own (none while all learn)
         self._no_rows = np.zeros(m, dtype=bool)
@@ -332,13 +333,16 @@ class JacobianEstimator:
         det = self._detector
         if det is not None and self._excitation is not None:
             self._excitation.add(h, 1.0 / math.sqrt(hh))
-            # rows that learnt from different steps are no evidence (docs/notes/trackers.md)
-            if (
-                (self._observe_always or not self._count % det.refresh)
-                and not self._paused
-                and not self._groups.groups
-            ):
-                self._check(det)
+            latched = self._N is not self._N_none
+            if latched:  # the motion since the last check ages a latch (detectors.py)
+                self._motion += h
+            if not self._paused:
+                due = self._observe_always or not self._count % det.refresh
+                # rows that learnt from different steps are no evidence (notes/trackers.md)
+                if due and not self._groups.groups:
+                    self._check(det)
+                elif latched and det.unrenewed:  # a latch no check could renew ages now
+                    self._take(det, det.age(self._motion, self._count))
         return True
 
     def _update_all(
@@ -421,8 +425,14 @@ class JacobianEstimator:
         raise NonFiniteError(f"dtheta or dx too large (|dtheta|² = {hh}, |dx|² = {yy} overflow)")
 
     def _check(self, det: Detector) -> None:
-        """Show the detector a snapshot; take its latched directions and event."""
+        """Show the detector a snapshot; take its latched directions and event (the
+        motion since the check starts again from zero)."""
         event = det.observe(self.snapshot())
+        self._motion[:] = 0.0
+        self._take(det, event)
+
+    def _take(self, det: Detector, event: DetectionEvent | None) -> None:
+        """The detector's latched directions and its event, if any."""
         if det.directions is not self._N_source:
             self._set_N(det.directions)
         if event is not None:
@@ -438,6 +448,7 @@ class JacobianEstimator:
             self._covariance.factor,
             self._excitation_matrix,
             self._error_matrix,
+            readonly(self._motion.view()),
         )
 
     def _excitation_matrix(self) -> np.ndarray:

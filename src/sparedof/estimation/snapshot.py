@@ -37,6 +37,9 @@ class EstimateSnapshot:
             not yet known; then every uncertainty is 0 and detection is noise-free).
         read_factor, read_excitation, read_error_covariance: the estimator's readers
             behind the lazy fields (not for detectors).
+        motion: (n,) the net joint displacement Σ Δθ over the accepted updates since
+            the previous check while a redundancy is latched (zeros otherwise),
+            rad | m, read-only (None: not kept).
 
     Lazy fields (read when first accessed, then kept): :attr:`pivots`, :attr:`U`,
     :attr:`excitation`, :attr:`error_covariance`.
@@ -48,6 +51,7 @@ class EstimateSnapshot:
     read_factor: Callable[[], tuple[np.ndarray, np.ndarray]] = field(repr=False)
     read_excitation: Callable[[], np.ndarray] = field(repr=False)
     read_error_covariance: Callable[[], np.ndarray] = field(repr=False)
+    motion: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def noisy(self) -> bool:
