@@ -13,6 +13,7 @@ from sparedof.measurement import Measurement
 from sparedof.resolve import Stack
 from sparedof.sim import FeatureSensor
 from sparedof.tasks import AdaptiveVisualServo, Posture, State
+from sparedof.tasks.adaptive_servo import HOLD_WEIGHT
 
 J0 = 100.0 * np.vstack([np.eye(4)] * 2)
 DT = 0.033
@@ -109,34 +110,39 @@ def test_too_few_features_idle_and_say_so(rig) -> None:
     assert est.steps == 0
 
 
-def test_an_untrusted_point_is_servoed_on_its_prediction(rig) -> None:
-    """A missing point keeps its Jacobian rows, with the error of its prediction from
-    where it was last trusted, x_d − (x_a + Ĵ (θ − θ_a)): dead reckoning, not a free
-    point the other points' servoing (or the levels below) may sweep away."""
+def test_an_unseen_point_is_held_at_low_weight_not_swept_away() -> None:
+    """An untrusted point keeps its Jacobian rows at HOLD_WEIGHT with a zero error: the
+    trusted point is servoed as before, and where the trusted rows leave joint freedom
+    (2 points, 7 joints) the command moves the unseen point little, instead of the
+    minimum-norm command that zero rows give (chain7 at 0.3 px: 1000 px off)."""
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(4, 7)) * 300.0  # px/rad, two points of 2 coordinates
+    x_d = np.array([10.0, -5.0, 20.0, 8.0])
     gone = {"on": False}
 
     def sensor(state):
-        x = rig.features.value(state.q).copy()
-        if gone["on"]:
-            x[0:2] = np.nan  # point 1 in camera 1
-        return x
+        x = J @ state.q
+        return np.where([gone["on"]] * 2 + [False] * 2, np.nan, x)
 
-    est = JacobianEstimator(J0, rho=0.8)
-    servo = AdaptiveVisualServo(sensor, rig.target, est, gain=10.0, damping=20.0, feedforward="off")
-    q = rig.q0.copy()
-    for k in range(40):
-        servo.observe(State(k * DT, q))
-        q = q + 0.01 * np.sin(0.3 * k + np.arange(4))
-    q_a = q - 0.01 * np.sin(0.3 * 39 + np.arange(4))
-    x_a = rig.features.value(q_a)[0:2]  # where it was last trusted (step 39)
+    est = JacobianEstimator(J, rho=0.99, P0=1e-6 * np.eye(7))  # a known Jacobian
+    servo = AdaptiveVisualServo(
+        sensor, lambda t: x_d, est, gain=10.0, damping=20.0, feedforward="off",
+        outlier_gate=False,
+    )  # fmt: skip
+    stack = Stack([servo])
+    q = np.zeros(7)
+    stack.solve(State(0.0, q), DT)
     gone["on"] = True
-    state = State(40 * DT, q)
-    servo.observe(state)
-    assert servo.metrics()["used"].tolist() == [0, 1, 1, 1]
-    J_hat = np.asarray(est.estimate)
-    predicted = x_a + J_hat[0:2] @ (q - q_a)
-    e = servo.error(state)
-    assert np.allclose(e[0:2], rig.target(state.t)[0:2] - predicted, atol=1e-9)
-    assert np.allclose(servo.jacobian(state)[0:2], np.asarray(est.J)[0:2])  # rows kept
-    x = rig.features.value(q)
-    assert np.allclose(e[2:], rig.target(state.t)[2:] - x[2:])
+    state = State(DT, q)
+    v = stack.solve(state, DT)
+    assert servo.metrics()["used"].tolist() == [0, 1]
+    Jt = servo.jacobian(state)
+    assert np.allclose(Jt[:2], HOLD_WEIGHT * J[:2]) and np.allclose(Jt[2:], J[2:])
+    assert np.allclose(servo.error(state)[:2], 0.0)
+    # the trusted point is servoed as with zero rows (to 1 %)...
+    e2 = x_d[2:] - J[2:] @ q
+    J2 = J[2:]
+    free = J2.T @ np.linalg.solve(J2 @ J2.T + 400.0 * np.eye(2), 10.0 * e2)  # zero rows
+    assert np.linalg.norm(J2 @ v - J2 @ free) < 0.01 * np.linalg.norm(J2 @ free)
+    # ... and the unseen one moves much less than under the minimum-norm command
+    assert np.linalg.norm(J[:2] @ v) < 0.2 * np.linalg.norm(J[:2] @ free)

@@ -10,8 +10,8 @@ Real trackers lose points and report wrong ones (docs/notes/trackers.md):
 
 - the sensor may return a :class:`~sparedof.measurement.Measurement` (x, valid) or
   an array with NaN for missing values. The servo works on the points it trusts:
-  an untrusted point is servoed on its prediction from where it was last trusted
-  (dead reckoning with Ĵ), not left out to be swept away; the
+  an untrusted point keeps its Jacobian rows at :data:`HOLD_WEIGHT` with a zero
+  error (held still at low weight: not swept away, not servoed); the
   estimator learns only rows with trusted data at both ends of Δx, so a missing row
   is never evidence for or against redundancy. Fewer than ``min_points`` trusted
   points: the task is idle, commands nothing, and says so (``metrics()["idle"]``);
@@ -48,6 +48,12 @@ Sensor = Callable[[State], Any]
 Target = Callable[[float], Any]
 
 FEEDFORWARD = ("auto", "difference", "off")
+#: Weight of an untrusted point's Jacobian rows (error 0): low enough that the trusted
+#: points are servoed as without them (the paper arm: one frame lost on 1 point of 4),
+#: high enough against the damping that, where the trusted rows leave joint freedom,
+#: the command moves the unseen point least (chain7 at 0.3 px: with zero rows a point
+#: rejected at 17.4 s was swept 1000 px off, RMS 124 px).
+HOLD_WEIGHT = 0.1
 
 
 class AdaptiveVisualServo(Task):
@@ -408,11 +414,10 @@ class AdaptiveVisualServo(Task):
         self._q_prev = q.copy()  # the caller may reuse its q buffer
 
     def _control_error(self, t: float, x_d: np.ndarray) -> np.ndarray:
-        """K⁻¹ × the task velocity asked for: e (+ ẋ_d / K); on the rows of an untrusted
-        point, from its prediction (:meth:`_predicted_error`)."""
+        """K⁻¹ × the task velocity asked for: e (+ ẋ_d / K), on the trusted rows, 0 elsewhere."""
         if self.idle:
             return np.zeros(self.m)
-        e = self._e if self._all_used else self._predicted_error(x_d)
+        e = self._e if self._all_used else np.where(self._rows_used, self._e, 0.0)
         if self.feedforward == "off" or self.gain == 0.0:
             return e
         if self._velocity is not None:
@@ -424,30 +429,12 @@ class AdaptiveVisualServo(Task):
         else:
             return e
         ff = v / self.gain
-        return e + (ff if self._all_used else np.where(np.isnan(self._anchor_x), 0.0, ff))
-
-    def _predicted_error(self, x_d: np.ndarray) -> np.ndarray:
-        """e on the trusted rows; on an untrusted point's rows x_d − x̂, its prediction
-        from where it was last trusted, x̂ = x_a + Ĵ (θ − θ_a) (the gate's; 0 for a point
-        never trusted). The point is servoed by dead reckoning rather than left out:
-        zero rows let this level's command sweep it away (docs/notes/trackers.md)."""
-        rows, q = self._rows_used, self._q_prev
-        if q is None:  # no observation yet: nothing to predict from
-            return np.where(rows, self._e, 0.0)
-        d = self.point_size
-        ahead = np.einsum(
-            "pdn,pn->pd",
-            _raw_jacobian(self.estimator).reshape(-1, d, self.n),
-            q - self._anchor_q,
-        ).ravel()
-        predicted = np.nan_to_num(x_d - self._anchor_x - ahead)  # 0 where never trusted
-        return np.where(rows, self._e, predicted)
+        return e + (ff if self._all_used else np.where(self._rows_used, ff, 0.0))
 
     def error(self, state: State) -> np.ndarray:
         """K⁻¹ × the task velocity the servo asks for, px: x_d(t) − x on the trusted
-        rows (plus ẋ_d / K with feed-forward), x_d − x̂ (the prediction) on the rows of
-        an untrusted point, 0 when idle (measured at ``observe``; at another time,
-        measured afresh, without screening: 0 where a value is missing)."""
+        rows (plus ẋ_d / K with feed-forward), 0 on the others and when idle (measured
+        at ``observe``; at another time, measured afresh, without screening)."""
         if self._t_obs is not None and state.t == self._t_obs:
             if self._excitation is not None:
                 return self._excitation.stack(self._jacobian_used(), self._e_ctrl)[1]
@@ -457,8 +444,9 @@ class AdaptiveVisualServo(Task):
 
     def jacobian(self, state: State) -> np.ndarray:
         """The estimate Ĵ (truncated to its latched rank after a detection), px/rad;
-        the rows of an untrusted point stay (its error is its prediction's), and every
-        row is zero when idle; with the designed excitation, its rows below."""
+        the rows of an untrusted point are scaled by :data:`HOLD_WEIGHT` (its error is
+        0: held still at low weight, not servoed), every row is zero when idle; with
+        the designed excitation, its rows below."""
         J = self._jacobian_used()
         if self._excitation is not None and self._t_obs is not None and state.t == self._t_obs:
             return self._excitation.stack(J, self._e_ctrl)[0]
@@ -470,9 +458,14 @@ class AdaptiveVisualServo(Task):
             return J
         if self._J_used is None:
             # idle: zero rows (the stack leaves the levels below span(N) only); some
-            # points untrusted: their rows stay, servoed on their prediction
-            # (_predicted_error)
-            self._J_used = readonly(np.zeros_like(J) if self.idle else np.array(J))
+            # points untrusted: their rows at HOLD_WEIGHT with a zero error, so that
+            # among the commands that servo the trusted points the level takes one
+            # that moves the unseen ones least (docs/notes/trackers.md)
+            if self.idle:
+                self._J_used = readonly(np.zeros_like(J))
+            else:
+                w = np.where(self._rows_used, 1.0, HOLD_WEIGHT)
+                self._J_used = readonly(J * w[:, None])
         return self._J_used
 
     def null_space(self, state: State) -> np.ndarray:
