@@ -236,7 +236,8 @@ def _jobs(cases: list[tuple[str, str, dict[str, Any]]], args: Any) -> list[Job]:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help=f"paper {QUICK}, 2 seeds, 6 s")
+    quick_cases = ", ".join(QUICK).replace("%", "%%")  # argparse formats help with %
+    ap.add_argument("--quick", action="store_true", help=f"paper: {quick_cases}; 2 seeds, 6 s")
     ap.add_argument("--record", action="store_true", help="write benchmarks/RESULTS.md")
     ap.add_argument("--seeds", type=int, default=None, help="seeds of a random case (10)")
     ap.add_argument("--image-seeds", type=int, default=3, help="seeds of the sensor=image cases")

@@ -42,3 +42,26 @@ def test_quick_run_writes_out_bench_and_leaves_results_md_alone(
     assert json.loads((out / "durations.json").read_text())["paper"]["quick"] > 0
     assert f"results: {out / 'RESULTS.md'}" in printed
     assert tracked.read_bytes() == before  # only --record writes the tracked tables
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "bench_discovery",
+        "bench_faults",
+        "bench_faults_joint",
+        "bench_noise",
+        "bench_sweep",
+        "discovery_quick",
+    ],
+)
+def test_each_study_prints_its_own_help(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """A study's own ``--help`` formats (a bare % in a help string used to garble it)."""
+    import importlib
+
+    module = importlib.import_module(f"benchmarks.{name}")
+    with pytest.raises(SystemExit) as info:
+        module.main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage:") and "option_strings" not in out
