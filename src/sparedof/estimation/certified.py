@@ -251,8 +251,7 @@ class CertifiedEstimator:
             self._Jc = self._svc = None
         latched = self._N.shape[1] > 0
         if latched:
-            self._drift_q += h
-            self._moved = float(np.linalg.norm(self._drift_q))
+            self._add_motion(h)
         # latched, a check as soon as the plant has moved ``stale`` rad since the
         # statement was last renewed (it is about the configuration it was made at)
         if not self._pairs % self.refresh or (latched and self._is_stale()):
@@ -269,10 +268,21 @@ class CertifiedEstimator:
         if not self._N.shape[1]:
             return
         self._fresh = False
+        self._add_motion(h)
+        if self._has_left() or self._is_stale():
+            self._release(freeze=True)
+
+    def _add_motion(self, h: np.ndarray) -> None:
+        """Latched: the net joint motion since the last renewal grows by h."""
         self._drift_q += h
         self._moved = float(np.linalg.norm(self._drift_q))
-        if self._moved - self._excursion >= 0.5 * self.stale or self._is_stale():
-            self._release(freeze=True)
+
+    def _has_left(self) -> bool:
+        """Whether the plant has moved half the ``stale`` budget (beyond the excitation's
+        excursion) since the last renewal: as far as a statement that could not be
+        renewed holds (measured on robots/zoo/narrow7: 0.24 rad of servo motion after
+        a failed renewal turned the null space by 11°)."""
+        return self._moved - self._excursion >= 0.5 * self.stale
 
     def _recent(self, L: int) -> tuple[np.ndarray, np.ndarray]:
         """The last L pairs, oldest first."""
@@ -399,16 +409,10 @@ class CertifiedEstimator:
         # (two models must show it, as two must agree to detect: the freshest constant
         # fit, least biased by a plant that changes along the window, and a drifting one;
         # a drifting fit's end point alone was seen 20 px/rad off on the paper's arm)
-        def moves(f: WindowFit) -> bool:
-            verdict = _verdict(f, k, directions=self._N, rule=keep)
-            return verdict.reason == "candidate moves the task"
-
-        against = moves(fits[1]) and any(moves(f) for f in fits[0::2])
-        # a statement that could not be renewed holds only near where it was made: half
-        # the stale budget (measured on robots/zoo/narrow7: 0.24 rad of servo motion
-        # after a failed renewal turned the null space by 11°)
-        left = self._moved - self._excursion >= 0.5 * self.stale
-        if against or left or self._is_stale():
+        N = self._N
+        against = _moves(fits[1], N, keep) and any(_moves(f, N, keep) for f in fits[0::2])
+        # a statement that could not be renewed holds only near where it was made
+        if against or self._has_left() or self._is_stale():
             self._release(freeze=not against)
 
     def _thaw(self, fits: list[WindowFit], kw: dict[str, float]) -> None:
@@ -420,10 +424,7 @@ class CertifiedEstimator:
         F = self._frozen
         if not F.shape[1]:
             return
-        if any(
-            _verdict(f, F.shape[1], directions=F, rule=kw).reason == "candidate moves the task"
-            for f in fits
-        ):
+        if any(_moves(f, F, kw) for f in fits):
             self._frozen = np.zeros((self._n, 0))
             self._Jc = self._svc = None
 
@@ -745,11 +746,14 @@ def _fresher_disagrees(
     extrapolated end point is 4 times as noisy, and asking it too made the Panda at
     0.3 px fail renewals it should pass (12 detect/release events in 30 s)."""
     shortest = min(f.samples, other.samples)
-    return any(
-        _verdict(g, T.shape[1], directions=T, rule=rule).reason == "candidate moves the task"
-        for g in fits
-        if g.samples < shortest and not g.drift
-    )
+    return any(_moves(g, T, rule) for g in fits if g.samples < shortest and not g.drift)
+
+
+def _moves(fit: WindowFit, directions: np.ndarray, rule: dict[str, float]) -> bool:
+    """Whether ``fit`` shows, with confidence, that ``directions`` move the task by more
+    than the rule's threshold."""
+    verdict = _verdict(fit, directions.shape[1], directions=directions, rule=rule)
+    return verdict.reason == "candidate moves the task"
 
 
 def _drop(D: np.ndarray, N: np.ndarray) -> np.ndarray:

@@ -314,7 +314,7 @@ class Detector:
                     return self.release(step)
             else:
                 self._hits = 0
-            self.unrenewed = not (self._tracked or not snap.noisy)  # module doc
+            self.unrenewed = snap.noisy and not self._tracked  # module doc
             if not self.unrenewed:
                 self._drift[:] = 0.0
             elif self._stale(None):
