@@ -25,8 +25,9 @@ from test_viz_playback import paper_like_log
 WIDTH, HEIGHT = 1280, 800
 
 
-def open_page(url: str, tmp_path: Path, name: str) -> tuple[np.ndarray, str]:
-    """Load ``url`` in headless Chromium (4 s of virtual time): (RGB pixels, the DOM).
+def open_page(url: str, tmp_path: Path, name: str, budget_ms: int = 4000) -> tuple[np.ndarray, str]:
+    """Load ``url`` in headless Chromium (``budget_ms`` of virtual time): (RGB pixels,
+    the DOM).
 
     Driven as tests/test_viz_browser.py drives it (output to a file, its process group
     killed afterwards, a timeout that grows with the load, one retry).
@@ -43,7 +44,7 @@ def open_page(url: str, tmp_path: Path, name: str) -> tuple[np.ndarray, str]:
             f"--screenshot={shot}",
             "--dump-dom",
             f"--window-size={WIDTH},{HEIGHT}",
-            "--virtual-time-budget=4000",
+            f"--virtual-time-budget={budget_ms}",
             url,
         ]
         shot.unlink(missing_ok=True)
@@ -130,7 +131,9 @@ def test_events_are_marked_and_announced_when_reached(tmp_path: Path) -> None:
     n = log.q.shape[1]
     log.detections.append(Detection("servo", 48, 48 * 0.033, "release", np.zeros((n, 0))))
     page = write_html(log, tmp_path / "events.html")
-    dom = open_page(page.as_uri() + "#t=0.8&play=1", tmp_path, "events")[1]
+    # it must play 0.8 s past the load: a load that took most of a 4 s budget (seen once
+    # in 5 runs on a busy machine) left it short of the release at 1.58 s
+    dom = open_page(page.as_uri() + "#t=0.8&play=1", tmp_path, "events", budget_ms=8000)[1]
     marks = re.findall(r'class="sparedof-mark sparedof-(\w+)"[^>]*style="left: ([0-9.]+)%', dom)
     assert [kind for kind, _ in marks] == ["detect", "release"]
     assert float(marks[0][1]) == pytest.approx(100 * (log.detections[0].t / log.t[-1]), abs=0.5)
