@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from sparedof.checks import positive
-from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.errors import ConfigurationError, ShapeError, check_finite
 from sparedof.estimation.covariance import CovarianceKind
 from sparedof.estimation.detectors import STALE_ALONG_RAD, STALE_RAD, DetectionEvent
 from sparedof.estimation.estimator import JacobianEstimator
@@ -194,6 +194,7 @@ class CertifiedEstimator:
         self._fresh = True
         self._margin = 1.0
         self._excursion = 0.0
+        self._told = False  # whether the last update said what the excitation moved
         self._Jc: np.ndarray | None = None
         self._svc: np.ndarray | None = None
         self.maintain = bool(maintain)
@@ -212,7 +213,9 @@ class CertifiedEstimator:
         return self._lengths[0] if self.identify else 0
 
     # ------------------------------------------------------------------ update
-    def update(self, dtheta: Any, dx: Any, rows: Any = None, *, frames: int = 1) -> bool:
+    def update(
+        self, dtheta: Any, dx: Any, rows: Any = None, *, frames: int = 1, designed: Any = None
+    ) -> bool:
         """Feed one consecutive pair: the control estimate (eq. 4) and the evidence.
 
         Args:
@@ -224,6 +227,10 @@ class CertifiedEstimator:
                 the window keeps complete pairs only (docs/notes/trackers.md). Its
                 motion still counts against a latched statement (no row: only that).
             frames: sensor periods the pair spans (passed to the control estimate).
+            designed: None, or (n,) the part of ``dtheta`` the designed excitation
+                commanded, rad | m (the adaptive servo passes it). A latched
+                statement's budgets then count the other motion exactly; without it
+                they allow for the excitation's largest excursion, 2‖a‖.
 
         Returns:
             Whether the control estimate applied the update (see JacobianEstimator).
@@ -232,11 +239,13 @@ class CertifiedEstimator:
             ShapeError, NonFiniteError: bad input (nothing is changed).
         """
         # validates before any change
+        excited = self._designed(designed)
         accepted = self._control.update(dtheta, dx, rows=rows, frames=frames)
+        self._told = excited is not None
         h = np.asarray(dtheta, dtype=float)
         if rows is not None and not np.all(rows):
             # not every row has data: nothing for the window, but the plant moved
-            self._moved_blind(h)
+            self._moved_blind(h, excited)
             return accepted
         i = self._next
         self._H[i] = h
@@ -251,14 +260,24 @@ class CertifiedEstimator:
             self._Jc = self._svc = None
         latched = self._N.shape[1] > 0
         if latched:
-            self._add_motion(h)
+            self._add_motion(h, excited)
         # latched, a check as soon as the plant has moved ``stale`` rad since the
         # statement was last renewed (it is about the configuration it was made at)
         if not self._pairs % self.refresh or (latched and self._is_stale()):
             self._check()
         return accepted
 
-    def _moved_blind(self, h: np.ndarray) -> None:
+    def _designed(self, designed: Any) -> np.ndarray | None:
+        """The validated ``designed`` argument of :meth:`update` (None: not told)."""
+        if designed is None:
+            return None
+        e = np.asarray(designed, dtype=float)
+        if e.shape != (self._n,):
+            raise ShapeError("designed", f"({self._n},)", e.shape)
+        check_finite("designed", e)
+        return e
+
+    def _moved_blind(self, h: np.ndarray, excited: np.ndarray | None) -> None:
         """A step with no complete pair: the latched statement cannot be renewed from it,
         but the plant moved away from where the statement was made. It is no longer
         fresh (the levels below get only what is left of its budget, ``spared_step``),
@@ -268,21 +287,30 @@ class CertifiedEstimator:
         if not self._N.shape[1]:
             return
         self._fresh = False
-        self._add_motion(h)
+        self._add_motion(h, excited)
         if self._has_left() or self._is_stale():
             self._release(freeze=True)
 
-    def _add_motion(self, h: np.ndarray) -> None:
-        """Latched: the net joint motion since the last renewal grows by h."""
-        self._drift_q += h
+    def _add_motion(self, h: np.ndarray, excited: np.ndarray | None) -> None:
+        """Latched: the net joint motion since the last renewal grows by h, less the
+        designed excitation's part when the caller says what it was (its ±a offsets
+        are about the configuration the statement was made at, not away from it)."""
+        self._drift_q += h if excited is None else h - excited
         self._moved = float(np.linalg.norm(self._drift_q))
+
+    def _allowance(self) -> float:
+        """What the budgets allow for the excitation, rad | m: nothing when the motion
+        is counted without it (``designed`` given), else its largest excursion 2‖a‖
+        (measured on robots/zoo/chain14: the whole 0.061 rad excursion let the net
+        motion along N reach 0.065 rad against ``stale_along`` = 0.05, 10° off)."""
+        return 0.0 if self._told else self._excursion
 
     def _has_left(self) -> bool:
         """Whether the plant has moved half the ``stale`` budget (beyond the excitation's
         excursion) since the last renewal: as far as a statement that could not be
         renewed holds (measured on robots/zoo/narrow7: 0.24 rad of servo motion after
         a failed renewal turned the null space by 11°)."""
-        return self._moved - self._excursion >= 0.5 * self.stale
+        return self._moved - self._allowance() >= 0.5 * self.stale
 
     def _recent(self, L: int) -> tuple[np.ndarray, np.ndarray]:
         """The last L pairs, oldest first."""
@@ -433,8 +461,9 @@ class CertifiedEstimator:
         N (the motion that turns a null space fastest), since the last renewal, beyond
         the excursion of the designed excitation (its ±a offsets are about the
         configuration, not away from it)."""
-        along = float(np.linalg.norm(self._N.T @ self._drift_q)) - self._excursion
-        return self._moved - self._excursion >= self.stale or along >= self.stale_along
+        allowance = self._allowance()
+        along = float(np.linalg.norm(self._N.T @ self._drift_q)) - allowance
+        return self._moved - allowance >= self.stale or along >= self.stale_along
 
     def _renewed(self) -> None:
         """The statement was made (again) at this configuration."""
@@ -604,7 +633,7 @@ class CertifiedEstimator:
         rate = 0.5 * self.stale_along / self.refresh * min(1.0, 2.0 * max(self._margin, 0.0))
         if self._fresh or not self._N.shape[1]:
             return rate
-        along = float(np.linalg.norm(self._N.T @ self._drift_q)) - self._excursion
+        along = float(np.linalg.norm(self._N.T @ self._drift_q)) - self._allowance()
         return min(rate, max(0.5 * self.stale_along - along, 0.0))
 
     @property

@@ -278,7 +278,7 @@ class JacobianEstimator:
                 has a covariance of its own until the forgetting has made it equal to
                 the shared one (:mod:`~sparedof.estimation.row_groups`); it gives the
                 noise estimate no sample (docs/notes/trackers.md). A step where no
-                row has data is no step.
+                row has data is no update; its motion still ages a latch.
             frames: sensor periods the pair spans (> 1: a pair bridging frames the
                 sensor could not give on every row). Such a pair, and the next one,
                 give the online noise estimate no sample: it is a second difference
@@ -296,6 +296,7 @@ class JacobianEstimator:
         if rows is not None:
             mask, dx = self._masked(rows, dx)
             if mask is not None and not mask.any():
+                self._moved_blind(dtheta)
                 return False
         # float vectors of the right shape pass as they are; anything else is converted
         # and checked by as_vector (finiteness through the squares below)
@@ -344,6 +345,17 @@ class JacobianEstimator:
                 elif latched and det.unrenewed:  # a latch no check could renew ages now
                     self._take(det, det.age(self._motion, self._count))
         return True
+
+    def _moved_blind(self, dtheta: Any) -> None:
+        """A step with no row of data is no update, but the plant moved: a latch ages
+        by it as by any step (the motion a latched statement was not renewed over)."""
+        h = as_vector("dtheta", dtheta, self._n)
+        det = self._detector
+        if det is None or self._N is self._N_none:
+            return
+        self._motion += h
+        if not self._paused and det.unrenewed:
+            self._take(det, det.age(self._motion, self._count))
 
     def _update_all(
         self, h: np.ndarray, y: np.ndarray, d_max: float, noise_rows: np.ndarray | None

@@ -151,6 +151,7 @@ class AdaptiveVisualServo(Task):
         self.estimator = estimator
         self._takes_rows = estimator is not None and _takes(estimator, "rows")
         self._takes_frames = estimator is not None and _takes(estimator, "frames")
+        self._takes_designed = estimator is not None and _takes(estimator, "designed")
         self.bridge = 0 if estimator is None else _bridge(bridge, estimator)
         self.m, self.n = (0, 0) if estimator is None else (int(s) for s in np.shape(estimator.J))
         self.excite = bool(excite)
@@ -199,6 +200,7 @@ class AdaptiveVisualServo(Task):
         self.estimator = _make_estimator(np.zeros((self.m, self.n)), self._rho, self._detector_spec)
         self._takes_rows = _takes(self.estimator, "rows")
         self._takes_frames = _takes(self.estimator, "frames")
+        self._takes_designed = _takes(self.estimator, "designed")
         self.bridge = _bridge(self._bridge_option, self.estimator)
         self._x = np.zeros(self.m)
         self._x_d = np.zeros(self.m)
@@ -233,7 +235,8 @@ class AdaptiveVisualServo(Task):
         self._all_q = np.zeros(self.n)  # q and x when every point was last trusted
         self._all_x: np.ndarray | None = None
         self._since_all = 0
-        self._held: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (Δθ, Δx, rows)
+        # (Δθ, Δx, rows, the designed excitation's part of Δθ)
+        self._held: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]] = []
         self._anchor_x = np.full(self.m, np.nan)  # last trusted value of each point
         self._anchor_q = np.zeros((P, self.n))
         self._gap = np.zeros(P, dtype=int)  # observations since the anchor (0: none)
@@ -334,8 +337,10 @@ class AdaptiveVisualServo(Task):
         est = self.estimator
         dq = q - self._q_prev
         dx = x - self._x_prev_used
+        excited = self._excited()
         if both.all():  # the usual step: every point trusted now and before
-            self.accepted = bool(est.update(dq, dx))
+            kw: dict[str, Any] = {"designed": excited} if excited is not None else {}
+            self.accepted = bool(est.update(dq, dx, **kw))
             self._events(t)
             return
         gap = self._since_all  # observations since the last one with every point trusted
@@ -345,27 +350,39 @@ class AdaptiveVisualServo(Task):
         if every and 1 <= gap <= bridge and self._all_x is not None:
             pair = (q - self._all_q, x - self._all_x)  # every point back: one pair
             kw = {"frames": gap + 1} if self._takes_frames else {}
+            if excited is not None:  # the excitation's part over the whole gap
+                kw["designed"] = sum((h[3] for h in held if h[3] is not None), excited)
             self.accepted = bool(est.update(*pair, **kw))
             held.clear()
         elif not every and gap + 1 <= bridge:
-            held.append((dq, dx, both))  # held: bridged when every point is back
+            held.append((dq, dx, both, excited))  # held: bridged when every point is back
             self.accepted = False
             return
         else:
             accepted = False
-            for step in (*held, (dq, dx, both)):
+            for step in (*held, (dq, dx, both, excited)):
                 accepted = self._masked_step(*step) or accepted
             held.clear()
             self.accepted = accepted
         self._events(t)
 
-    def _masked_step(self, dq: np.ndarray, dx: np.ndarray, both: np.ndarray) -> bool:
+    def _excited(self) -> np.ndarray | None:
+        """The designed excitation's part of the step just observed, rad | m, for an
+        estimator that takes it (None: no such estimator, or no excitation)."""
+        if not self._takes_designed or self._excitation is None:
+            return None
+        return self._excitation.displacement
+
+    def _masked_step(
+        self, dq: np.ndarray, dx: np.ndarray, both: np.ndarray, excited: np.ndarray | None
+    ) -> bool:
         """One step on the rows of the points trusted at both ends (none: no step, but
         an estimator that takes row masks is still told the joints moved)."""
         est = self.estimator
         rows = np.repeat(both, self.point_size)
         if self._takes_rows:  # the rows without data at both ends are no evidence
-            return bool(est.update(dq, dx, rows=rows))
+            kw = {"designed": excited} if excited is not None else {}
+            return bool(est.update(dq, dx, rows=rows, **kw))
         if not both.any():
             return False
         # an estimator without row masks: Δx := Ĵ Δθ there (a zero innovation)

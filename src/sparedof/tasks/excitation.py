@@ -47,26 +47,23 @@ class Excitation:
         self._err = np.zeros(0)
         self.velocity = np.zeros(n)
         self.spared_velocity = np.zeros(n)
+        #: (n,) the joint displacement this step's velocity is designed to make, rad | m
+        self.displacement = np.zeros(n)
 
     def plan(self, estimator: Any, J: np.ndarray, gain: float, dt: float | None) -> None:
         """Read the estimator's request and build this step's rows (none without one)."""
         request = getattr(estimator, "excitation_request", None)
         if request is None or dt is None or dt <= 0.0 or gain <= 0.0:
-            self._rows = np.zeros((0, self.n))
-            self._err = np.zeros(0)
-            self.velocity = np.zeros(self.n)
-            self.spared_velocity = np.zeros(self.n)
+            self._still()
             return
         D, amps = request()
         j = D.shape[1]
         if j == 0:
-            self._rows = np.zeros((0, self.n))
-            self._err = np.zeros(0)
-            self.velocity = np.zeros(self.n)
-            self.spared_velocity = np.zeros(self.n)
+            self._still()
             return
         new = self._rng.choice((-1.0, 1.0), size=self.n)
-        u = amps * (new[:j] - self._signs[:j]) / dt
+        step = amps * (new[:j] - self._signs[:j])
+        u = step / dt
         self._signs = new
         # directions inside what the task spares are moved after the whole stack (the
         # levels below would otherwise cancel the signal in the room they are given)
@@ -81,6 +78,15 @@ class Excitation:
         self._err = g * u[out] / gain
         self.velocity = D @ u
         self.spared_velocity = D[:, inside] @ u[inside]
+        self.displacement = D @ step
+
+    def _still(self) -> None:
+        """No request: no rows and no designed motion this step."""
+        self._rows = np.zeros((0, self.n))
+        self._err = np.zeros(0)
+        self.velocity = np.zeros(self.n)
+        self.spared_velocity = np.zeros(self.n)
+        self.displacement = np.zeros(self.n)
 
     def stack(self, J: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(J, e) with this step's excitation rows below (the same arrays without)."""
