@@ -51,6 +51,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.report import rms_after
 from sparedof.scenario import Param, Run, Scenario
 from sparedof.tasks.base import State, Task
 
@@ -477,11 +478,9 @@ def cascade_report(log: Any) -> dict[str, Any]:
         det = [float(d.t) for d in events if d.kind == "detect"]
         err = log.tasks.get(name, {}).get("error")
         after = float(log.meta.get("probe_time_s", 0.0)) + 1.0
-        rms = None
-        if err is not None:
-            m = log.t >= after
-            e = np.asarray(err)[m]
-            rms = float(np.sqrt(np.mean(e**2))) if e.size else None
+        # the library's RMS: over the steps after the transient with every row trusted
+        # (an untrusted point's error is NaN in the servo's metrics)
+        rms = None if err is None else rms_after(log.t, np.asarray(err), after)
         angle = float(rec["angle"][-1, i])
         levels.append(
             {
