@@ -48,7 +48,7 @@ from sparedof.checks import positive
 from sparedof.errors import ConfigurationError, ShapeError, check_finite
 from sparedof.estimation.covariance import CovarianceKind
 from sparedof.estimation.detectors import STALE_ALONG_RAD, STALE_RAD, DetectionEvent
-from sparedof.estimation.estimator import JacobianEstimator
+from sparedof.estimation.estimator import NOISE_SLOPE, JacobianEstimator
 from sparedof.estimation.evidence import (
     Verdict,
     WindowFit,
@@ -156,6 +156,10 @@ class CertifiedEstimator:
             dead_zone=dead_zone,
             d_max=d_max,
             noise_px=noise_px,
+            # under noise, the pivots stop winding up where a detector's would: without
+            # it the textbook RLS let Ĵ reach σ₁ = 10⁴ px/rad against the truth's 2·10³
+            # while the task still tracked (robots/zoo/longshort6 at 0.3 px), then diverge
+            noise_slope=NOISE_SLOPE,
         )
         self._m, self._n = m, n
         width = max(512, 16 * n) if window is None else positive("window", window, integer=True)

@@ -106,8 +106,8 @@ class JacobianEstimator:
         python_max_n: largest n for the UD update on plain floats (default 10).
         noise_px: standard deviation of the sensor noise on x, px, if known (a
             quantised sensor: add step²/12 to its variance); None (default):
-            estimated online from the innovations when there is a detector
-            (:attr:`noise`).
+            estimated online from the innovations when there is a detector or a
+            finite ``noise_slope`` (:attr:`noise`).
         noise_window: accepted updates in the median of the online noise
             estimate (default 32, ≥ 8).
         noise_floor_px: an online estimate below this is taken as no noise, px
@@ -162,9 +162,11 @@ class JacobianEstimator:
         self._d_max = _pivot_clamp(d_max, P)
         self._detector = self._make_detector(detector, detector_options, n)
         with_detector = self._detector is not None
-        self._noise = self._make_noise(noise_px, noise_window, noise_floor_px, with_detector)
         slope = _slope("noise_slope", noise_slope, NOISE_SLOPE if with_detector else math.inf)
         self._noise_slope2 = 0.0 if math.isinf(slope) else slope**2
+        # the online σ̂ serves a detector and the noise clamp of the pivots
+        online = with_detector or bool(self._noise_slope2)
+        self._noise = self._make_noise(noise_px, noise_window, noise_floor_px, online)
         # with an estimated noise the clamp never goes below this, rad⁻²
         self._slope_floor = 0.0 if noise_px is not None else ESTIMATED_NOISE_D_FLOOR
         self._steps_in = self._make_step_filter(
@@ -235,7 +237,7 @@ class JacobianEstimator:
                 f"noise_window must be an integer >= 8 updates, got {window!r}"
             )
         floor = non_negative("noise_floor_px", floor_px)
-        # only a detector reads the online estimate (and only when not given)
+        # only a detector and the noise clamp read the online estimate (when not given)
         return NoiseEstimate(self._m, noise_px, online, int(window), floor)
 
     def _link(self) -> None:
@@ -596,8 +598,8 @@ class JacobianEstimator:
     @property
     def noise(self) -> float:
         """Standard deviation of the sensor noise on x, px: ``noise_px`` if given, else
-        the online estimate (kept with a detector only; 0 below ``noise_floor_px``,
-        before 8 updates, and without a detector)."""
+        the online estimate (kept with a detector or a finite ``noise_slope``; 0 below
+        ``noise_floor_px``, before 8 updates, and without either)."""
         return math.sqrt(self._noise.variance())
 
     @property
