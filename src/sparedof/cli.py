@@ -137,40 +137,56 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    from sparedof.errors import SparedofError
 
     previous = _terminate_like_ctrl_c()
+    _TERMINATION.clear()
     try:
         from sparedof import commands
 
         return int(getattr(commands, f"cmd_{args.command}")(args))
-    except SparedofError as exc:
-        return _fail(f"error: {_one_line(exc)}", 2)
     except KeyboardInterrupt:
         return _fail("interrupted", 130)
     except _Terminated:
         return _fail("terminated", 128 + signal.SIGTERM)
-    except OSError as exc:  # a file the user named could not be read or written
-        where = f"{exc.filename!r}: " if getattr(exc, "filename", None) else ""
-        return _fail(f"error: {where}{exc.strerror or _one_line(exc)}", 2)
     except Exception as exc:
-        if os.environ.get("SPAREDOF_DEBUG"):
-            raise
-        return _fail(
-            f"internal error: {type(exc).__name__}: {_one_line(exc)} "
-            "(please report it; SPAREDOF_DEBUG=1 shows the traceback)",
-            1,
-        )
+        if _TERMINATION:  # SIGTERM raised inside a C call that re-raised it as another
+            return _fail("terminated", 128 + signal.SIGTERM)  # error (SystemError ...)
+        return _failure(exc)
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+
+
+def _failure(exc: Exception) -> int:
+    """The message and exit status of a command that raised ``exc``."""
+    from sparedof.errors import SparedofError
+
+    if isinstance(exc, SparedofError):
+        return _fail(f"error: {_one_line(exc)}", 2)
+    if isinstance(exc, OSError):  # a file the user named could not be read or written
+        where = f"{exc.filename!r}: " if getattr(exc, "filename", None) else ""
+        return _fail(f"error: {where}{exc.strerror or _one_line(exc)}", 2)
+    if os.environ.get("SPAREDOF_DEBUG"):
+        raise exc
+    return _fail(
+        f"internal error: {type(exc).__name__}: {_one_line(exc)} "
+        "(please report it; SPAREDOF_DEBUG=1 shows the traceback)",
+        1,
+    )
 
 
 class _Terminated(BaseException):
     """SIGTERM, raised like Ctrl-C so that partial files are cleaned up on the way out."""
 
 
+#: Non-empty once SIGTERM was received during this command (the exit status is then
+#: 143 whatever the exception that carried it out: raised inside a C extension's
+#: callback, _Terminated can come back as another error; seen once in a CI run).
+_TERMINATION: list[int] = []
+
+
 def _on_sigterm(signum: int, frame: Any) -> None:
+    _TERMINATION.append(signum)
     raise _Terminated()
 
 
