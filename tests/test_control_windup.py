@@ -13,16 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from plants import plant
 from sparedof.estimation import CertifiedEstimator, JacobianEstimator
-
-
-def _plant(seed: int = 3) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    U, _ = np.linalg.qr(rng.normal(size=(4, 4)))
-    V, _ = np.linalg.qr(rng.normal(size=(6, 6)))
-    S = np.zeros((4, 6))
-    S[np.arange(3), np.arange(3)] = [2100.0, 760.0, 500.0]
-    return U @ S @ V.T
 
 
 def _run(update, J: np.ndarray, seed: int = 4) -> list[float]:
@@ -48,7 +40,7 @@ def _run(update, J: np.ndarray, seed: int = 4) -> list[float]:
 
 
 def test_the_control_estimate_stays_near_the_plant_under_noise() -> None:
-    J = _plant()
+    J = plant(4, 6, [2100.0, 760.0, 500.0], seed=3)
     est = CertifiedEstimator(np.zeros((4, 6)))
 
     def certified(h, y):
@@ -70,7 +62,7 @@ def test_the_control_estimate_stays_near_the_plant_under_noise() -> None:
 def test_noise_free_the_control_estimate_is_the_textbook_one() -> None:
     """Without sensor noise σ̂ stays below its floor and the clamp never acts: the control
     estimate is the textbook RLS, bit for bit."""
-    J = _plant()
+    J = plant(4, 6, [2100.0, 760.0, 500.0], seed=3)
     est = CertifiedEstimator(np.zeros((4, 6)))
     textbook = JacobianEstimator(np.zeros((4, 6)), rho=0.95, P0=1e4 * np.eye(6))
     rng = np.random.default_rng(1)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from plants import plant
 from sparedof.errors import NonFiniteError, ShapeError
 from sparedof.estimation import CertifiedEstimator, JacobianEstimator
 from sparedof.estimation.detectors import GapDetector
@@ -21,18 +22,9 @@ from sparedof.tasks import AdaptiveVisualServo
 from sparedof.tasks.base import State
 
 
-def _plant(m: int, n: int, sv: list[float], seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    U, _ = np.linalg.qr(rng.normal(size=(m, m)))
-    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
-    S = np.zeros((m, n))
-    S[np.arange(len(sv)), np.arange(len(sv))] = sv
-    return U @ S @ V.T
-
-
 def _latched(seed: int = 1) -> tuple[CertifiedEstimator, np.ndarray]:
     """A certified estimator latched on the 2-dim null space of a linear plant."""
-    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+    J = plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
     est = CertifiedEstimator(np.zeros((8, 5)))
     rng = np.random.default_rng(seed)
     theta = np.zeros(5)
@@ -111,7 +103,7 @@ def test_the_servo_tells_the_estimator_what_its_excitation_moved() -> None:
     """Per step, the servo passes its excitation's designed displacement D a Δs. During
     the identification (D = I, every joint at ±a) each joint's part is a whole flip, 0
     or ±2a, and their sum telescopes to a (s_now − s_0), within ±2a per joint."""
-    J = _plant(4, 6, [900, 700, 500, 300], seed=8)
+    J = plant(4, 6, [900, 700, 500, 300], seed=8)
     seen: list[np.ndarray] = []
 
     class Recording(CertifiedEstimator):  # the real estimator; records one argument
@@ -145,7 +137,7 @@ def test_a_step_without_data_ages_the_gap_detectors_latch() -> None:
     occluded or rejected points could carry the plant along a latch that no check could
     renew). The real run that reaches an unrenewed latch is tests/test_stale_latch.py;
     here the flag a check sets (a public attribute) stands in for it."""
-    J = _plant(4, 5, [900, 700, 500, 300], seed=2)
+    J = plant(4, 5, [900, 700, 500, 300], seed=2)
     est = JacobianEstimator(np.zeros((4, 5)), rho=0.9, detector=GapDetector())
     rng = np.random.default_rng(2)
     for _ in range(300):

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from plants import plant
 from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.estimation import CertifiedEstimator
 from sparedof.estimation.evidence import (
@@ -24,15 +25,6 @@ from sparedof.tasks.base import State
 RULE = {"resolution": 0.01, "tilt": 0.07, "confidence": 3.0}
 
 
-def _plant(m: int, n: int, sv: list[float], seed: int = 0) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    U, _ = np.linalg.qr(rng.normal(size=(m, m)))
-    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
-    S = np.zeros((m, n))
-    S[np.arange(len(sv)), np.arange(len(sv))] = sv
-    return U @ S @ V.T
-
-
 def _pairs(J: np.ndarray, W: int, noise: float, seed: int, scale: float = 0.01):
     """W consecutive increments of a plant x = J θ + ν, θ a random walk of Rademacher steps."""
     rng = np.random.default_rng(seed)
@@ -43,7 +35,7 @@ def _pairs(J: np.ndarray, W: int, noise: float, seed: int, scale: float = 0.01):
 
 
 def test_fit_is_exact_least_squares() -> None:
-    J = _plant(8, 4, [1400, 1100, 80, 0])
+    J = plant(8, 4, [1400, 1100, 80, 0])
     H, Y = _pairs(J, 100, 0.3, 1)
     fit = fit_window(H, Y)
     ref = np.linalg.lstsq(H, Y, rcond=None)[0].T
@@ -57,7 +49,7 @@ def test_fit_is_exact_least_squares() -> None:
 
 def test_standard_error_matches_monte_carlo() -> None:
     """se(v) of increments of a noisy sensor (the sandwich of the MA(1) noise)."""
-    J = _plant(8, 4, [1400, 1100, 80, 0])
+    J = plant(8, 4, [1400, 1100, 80, 0])
     v = null_space(J)
     rng = np.random.default_rng(3)
     n = 4
@@ -75,7 +67,7 @@ def test_standard_error_matches_monte_carlo() -> None:
 
 def test_certify_null_direction_and_keep_weak_one() -> None:
     # a weak real direction at 0.02 σ₁ and one null direction, noise-free
-    J = _plant(8, 4, [1000, 800, 20, 0])
+    J = plant(8, 4, [1000, 800, 20, 0])
     H, Y = _pairs(J, 64, 0.0, 2)
     Y = Y + 1e-4 * np.random.default_rng(0).normal(size=Y.shape)  # a floor of model error
     fit = fit_window(H, Y)
@@ -86,7 +78,7 @@ def test_certify_null_direction_and_keep_weak_one() -> None:
 
 
 def test_unexcited_direction_is_unknown_not_redundant() -> None:
-    J = _plant(8, 4, [1000, 800, 300, 200])
+    J = plant(8, 4, [1000, 800, 300, 200])
     H, Y = _pairs(J, 64, 0.1, 4)
     H[:, 3] = 0.0  # joint 4 never moves
     Y = np.diff(np.cumsum(H, axis=0) @ J.T, axis=0, prepend=0.0)
@@ -95,10 +87,10 @@ def test_unexcited_direction_is_unknown_not_redundant() -> None:
     assert v.reason in ("insufficient excitation", "kept directions not resolved")
 
 
-def test_unexcited_direction_is_unknown_even_on_an_exact_linear_plant() -> None:
+def test_unexcited_direction_is_unknown_even_on_an_exact_linearplant() -> None:
     # no noise and a perfect fit: the residual scale is 0, yet a joint that never moved
     # must not be certified (nor a window with no motion at all)
-    J = _plant(8, 4, [1000, 800, 300, 200])
+    J = plant(8, 4, [1000, 800, 300, 200])
     rng = np.random.default_rng(5)
     H = 0.01 * rng.normal(size=(64, 4))
     H[:, 3] = 0.0
@@ -111,7 +103,7 @@ def test_unexcited_direction_is_unknown_even_on_an_exact_linear_plant() -> None:
 def test_a_barely_moved_joint_is_not_excited() -> None:
     # a joint held near its limit: 1e-4 of the others' motion (1e-8 of the excitation)
     # with 0.3 px noise; its estimate must not blow up σ₁ (and with it the thresholds)
-    J = _plant(8, 6, [1000, 800, 300, 200, 100, 50])
+    J = plant(8, 6, [1000, 800, 300, 200, 100, 50])
     rng = np.random.default_rng(11)
     H = 0.01 * rng.normal(size=(64, 6))
     H[:, 5] *= 1e-4
@@ -149,8 +141,8 @@ def _feed(est: CertifiedEstimator, J: np.ndarray, steps: int, noise: float, seed
 
 
 @pytest.mark.parametrize("noise", [0.0, 0.1])
-def test_estimator_finds_the_null_space_of_a_linear_plant(noise: float) -> None:
-    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+def test_estimator_finds_the_null_space_of_a_linearplant(noise: float) -> None:
+    J = plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
     est = CertifiedEstimator(np.zeros((8, 5)))
     _feed(est, J, 500, noise, 1)
     N = est.redundant_directions
@@ -161,7 +153,7 @@ def test_estimator_finds_the_null_space_of_a_linear_plant(noise: float) -> None:
 
 
 def test_estimator_keeps_a_weak_real_direction() -> None:
-    J = _plant(8, 4, [1000, 700, 25, 0], seed=6)  # σ₃/σ₁ = 0.025
+    J = plant(8, 4, [1000, 700, 25, 0], seed=6)  # σ₃/σ₁ = 0.025
     est = CertifiedEstimator(np.zeros((8, 4)))
     _feed(est, J, 400, 0.0, 2)
     assert est.redundant_directions.shape[1] <= 1
@@ -170,7 +162,7 @@ def test_estimator_keeps_a_weak_real_direction() -> None:
 
 
 def test_release_when_the_spared_direction_starts_moving_the_task() -> None:
-    J = _plant(8, 4, [1400, 1100, 600, 0], seed=7)
+    J = plant(8, 4, [1400, 1100, 600, 0], seed=7)
     est = CertifiedEstimator(np.zeros((8, 4)))
     _feed(est, J, 300, 0.0, 3)
     assert est.rank == 3
@@ -187,7 +179,7 @@ def test_motion_without_data_ages_the_statement_and_releases_it() -> None:
     is no longer fresh (the levels below get only what is left of its budget) and is
     released at half the stale budget, never renewed from a window that did not see
     the new configuration (ur3 at 0.3 px: 1.3 s of rejected frames, 87° off)."""
-    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+    J = plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
     est = CertifiedEstimator(np.zeros((8, 5)))
     _feed(est, J, 500, 0.0, 1)
     N = est.redundant_directions
@@ -222,7 +214,7 @@ def test_identification_request_and_bad_input() -> None:
 
 
 def test_servo_without_prior_identifies_and_excites() -> None:
-    J = _plant(4, 5, [900, 700, 500, 0], seed=8)
+    J = plant(4, 5, [900, 700, 500, 0], seed=8)
     q = np.zeros(5)
     servo = AdaptiveVisualServo(lambda s: J @ s.q, np.zeros(4), gain=5.0)
     servo.observe(State(0.0, q))
@@ -238,7 +230,7 @@ def test_servo_tells_the_estimator_the_joints_moved_while_it_saw_nothing() -> No
     """Every point missing (or rejected) for longer than the bridge: the servo still hands
     the motion to the estimator (rows all False), and a latched span it cannot renew is
     released once the plant has moved from where it was certified."""
-    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+    J = plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
     est = CertifiedEstimator(np.zeros((8, 5)))
     _feed(est, J, 500, 0.0, 1)
     N = est.redundant_directions.copy()
@@ -267,7 +259,7 @@ def test_a_span_released_unseen_stays_out_of_the_control_estimate_until_shown_to
     by the servo (J keeps it truncated) and not spared either; once a fit shows it moves
     the task, it rejoins J (the xarm7 noise-free: a damped inverse of the just released
     directions commanded 3-5 rad/s)."""
-    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+    J = plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
     est = CertifiedEstimator(np.zeros((8, 5)))
     _feed(est, J, 500, 0.1, 1)  # under noise: the control estimate is noise along N
     N = est.redundant_directions.copy()
@@ -289,7 +281,7 @@ def test_long_windows_do_not_renew_what_a_fresher_one_shows_moves_the_task() -> 
     """Two long fits that agree remember a configuration the plant has left: a renewal
     (or detection) is refused when a shorter window shows the span moves the task (the
     paper arm at 0.1 px, seed 9: 512-pair fits renewed a span 10° off)."""
-    J = _plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
+    J = plant(8, 5, [1400, 1100, 600, 0, 0], seed=5)
     est = CertifiedEstimator(np.zeros((8, 5)), stale=10.0, stale_along=10.0)  # no stale release
     _feed(est, J, 600, 0.1, 1)
     N = est.redundant_directions.copy()
