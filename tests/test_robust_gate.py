@@ -71,6 +71,30 @@ def test_forty_percent_outliers(where: str) -> None:
     assert kept_bad / n_bad < 0.02  # only wrong points that landed near the truth
 
 
+def test_forty_percent_outliers_while_the_estimate_converges() -> None:
+    """The start of a run: the estimate's error (the slope) falls 50-fold over 150
+    frames of large motion (0.05-0.13 rad, the paper arm's first seconds), while 40 %
+    of the points are anywhere. Wrong points let through then would corrupt Ĵ: the
+    slope part of the gate is tested at p = 1e-2 (at 1e-6, 3.6-6.2 % got through)."""
+    kept_bad = n_bad = kept_good = n_good = 0
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        gate = OutlierGate(4)
+        for k in range(150):
+            slope = 500.0 * np.exp(-k / 30.0) + 10.0
+            motion = rng.uniform(0.05, 0.13)
+            r = rng.normal(0.0, 1.0, (4, 2)) * (slope * motion / np.sqrt(2))
+            wrong = rng.random(4) < 0.4
+            r[wrong] = rng.uniform(-400.0, 400.0, (int(wrong.sum()), 2))
+            ok = _screen(gate, r, motion)
+            kept_bad += (ok & wrong).sum()
+            kept_good += (ok & ~wrong).sum()
+            n_bad += wrong.sum()
+            n_good += (~wrong).sum()
+    assert kept_bad / n_bad < 0.03
+    assert kept_good / n_good > 0.99
+
+
 def test_a_lasting_change_is_accepted_within_a_few_frames() -> None:
     """Every point's residual grows tenfold at once (the plant changed): escalation
     takes them back within a few frames, rather than locking every point out."""

@@ -5,7 +5,8 @@ servo predicts each point from where it last trusted it, x̂ = x_a + Ĵ (θ − 
 hands the residuals r = x − x̂ (one d-vector per point) to :class:`OutlierGate`,
 with the joint motion |θ − θ_a| (rad) each prediction spans. A point passes when
 
-    |r|² ≤ gate · (floor² + ŝ² |θ − θ_a|²).
+    |r|² ≤ min(gate · (floor² + ŝ² |θ − θ_a|²),
+               DOMINANCE · gate · floor² + slope_gate · ŝ² |θ − θ_a|²).
 
 A residual is the estimate's error times the motion (plus the sensor's noise), so
 its scale is a slope, ŝ (px/rad): the lower quartile of |r|² / |Δθ|² over the last
@@ -16,6 +17,16 @@ grow tenfold in 15 frames while the slope stays put (docs/notes/trackers.md).  A
 lower quartile breaks down only when three quarters of its samples are outliers: a
 point can be wrong in 40 % of the frames and the scale stays that of the good ones. ``floor`` is the
 residual no tracker can be blamed for (sub-pixel jitter, noise).
+
+A good frame fails the first form once in 10⁶ (``gate``). Where the slope part is
+more than ``DOMINANCE`` times the floor's (in |r|²), the residual is the estimate's
+own error, not the sensor's: Ĵ is still converging (the first second of a run, a
+prior far off), and there the second form tests it at p = 10⁻² (``slope_gate``).
+A good frame held back then costs one frame (the servo bridges it); a wrong one let
+through corrupts Ĵ, which widens ŝ and lets the next wrong ones through. Near the
+floor (sensor noise, a converged Ĵ) the first form holds: the tighter level there
+would lock out the points of a noisy estimate's worst rows, the ones that need the
+data (measured: docs/notes/trackers.md, "Two levels").
 
 A rejected point is neither control error nor estimator data: one bad frame moves
 neither Ĵ nor P nor the detector, and a burst (several bad frames in a row on one
@@ -37,16 +48,22 @@ Pure numpy. The first frame of a point (no anchor) is accepted untested.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from sparedof.checks import positive
 from sparedof.errors import ConfigurationError, ShapeError
 
-__all__ = ["GATE_2DOF", "OutlierGate"]
+__all__ = ["DOMINANCE", "GATE_2DOF", "SLOPE_GATE_2DOF", "OutlierGate"]
 
 #: χ²₂ quantile at p = 1 − 10⁻⁶ (−2 ln 1e-6): a good 2-D residual fails once in 10⁶ frames.
 GATE_2DOF = 27.63
+#: χ²₂ quantile at p = 1 − 10⁻² (−2 ln 1e-2): the level of the slope (estimate error) part.
+SLOPE_GATE_2DOF = 9.21
+#: The slope part is tested at ``slope_gate`` only beyond this many times the floor's
+#: allowance (in |r|²): ŝ |θ − θ_a| above ~3.7 floors at the default levels.
+DOMINANCE = 10.0
 #: The scale is this quantile of the window's samples over the same quantile of a χ²_d:
 #: it breaks down only when more than 1 − QUANTILE (75 %) of the samples are bad. An
 #: accepted outlier spoils two samples (its own and the next one's anchor), so at 40 %
@@ -90,7 +107,10 @@ class OutlierGate:
         points: P, the number of points.
         dim: d, values per point (2 for a pixel).
         window: frames in the robust scale (default 32).
-        gate: χ²_d threshold on |r|²/σ̂² (default :data:`GATE_2DOF`).
+        gate: χ²_d threshold on |r|² / (floor² + ŝ² |θ − θ_a|²) (default
+            :data:`GATE_2DOF`).
+        slope_gate: χ²_d threshold on the slope's part where it dominates
+            (module doc; default :data:`SLOPE_GATE_2DOF`).
         floor_px: the scale never goes below this, px (default 1.0: a tracker's
             sub-pixel jitter is no outlier, and noise-free residuals of 10⁻³ px must
             not make a 2 px wobble one).
@@ -113,6 +133,7 @@ class OutlierGate:
         *,
         window: int = 32,
         gate: float = GATE_2DOF,
+        slope_gate: float = SLOPE_GATE_2DOF,
         floor_px: float = 1.0,
         reanchor: int = 2,
     ) -> None:
@@ -120,6 +141,7 @@ class OutlierGate:
         self.dim = positive("dim", dim, integer=True)
         window = positive("window", window, integer=True)
         self.gate = positive("gate", gate)
+        self.slope_gate = positive("slope_gate", slope_gate)
         self.floor2 = positive("floor_px", floor_px) ** 2
         self.reanchor = positive("reanchor", reanchor, integer=True)
         if self.reanchor < 2:
@@ -159,7 +181,7 @@ class OutlierGate:
         if self._inflate != 1.0 or self._pending or not math.isfinite(slope2):
             return False
         mm = step_motion * step_motion
-        limit = self.gate * (self.floor2 + slope2 * mm)
+        limit = self._limit(slope2, mm)
         d = self.dim
         r2 = [sum(v * v for v in residual[i : i + d]) for i in range(0, len(residual), d)]
         if not all(v <= limit for v in r2):  # (NaN fails too)
@@ -210,8 +232,8 @@ class OutlierGate:
             self._consistent[:] = 0
             self._pending = False
             return tested
-        inflate = self.gate * self._inflate
-        passed = tested & (r2 <= inflate * (self.floor2 + slope2 * mo * mo))
+        inflate = self._inflate
+        passed = tested & (r2 <= inflate * self._limit(slope2, mo * mo))
         failed = tested & ~passed
         if not failed.any():
             self._consistent[:] = 0
@@ -219,7 +241,7 @@ class OutlierGate:
             self._inflate = 1.0
             return passed
         s2 = (s * s).sum(axis=1)
-        limit = inflate * (self.floor2 + slope2 * step_motion * step_motion)
+        limit = inflate * self._limit(slope2, step_motion * step_motion)
         agree = failed & np.isfinite(s2) & (s2 <= limit)
         self._consistent = np.where(agree, self._consistent + 1, 0)
         back = self._consistent >= self.reanchor
@@ -236,6 +258,14 @@ class OutlierGate:
         self.rejected += failed
         self._pending = bool(self._consistent.any())
         return passed
+
+    def _limit(self, slope2: float, motion2: Any) -> Any:
+        """The allowance on |r|² for joint motions² ``motion2`` (rad², float or array)."""
+        floor = self.gate * self.floor2
+        return np.minimum(
+            floor + self.gate * slope2 * motion2,
+            DOMINANCE * floor + self.slope_gate * slope2 * motion2,
+        )
 
     def _remember(self, z: np.ndarray) -> None:
         n = z.size
