@@ -30,6 +30,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
@@ -273,10 +274,26 @@ class Bench:
         return path
 
 
+#: The installed packages whose versions change the numbers (their linear algebra, the
+#: models, the solver): a re-run on another install is compared knowing them.
+PACKAGES = ("numpy", "scipy", "pin", "example-robot-data", "osqp", "qpsolvers")
+
+
+def package_versions() -> str:
+    """``numpy 2.4.6, pin 4.1.0, ...`` for :data:`PACKAGES` (``-`` where not installed)."""
+    found = []
+    for name in PACKAGES:
+        try:
+            found.append(f"{name} {metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            found.append(f"{name} -")
+    return ", ".join(found)
+
+
 def _machine() -> str:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return (
         f"Machine: {platform.machine()}, {os.cpu_count()} cores, Python "
         f"{platform.python_version()}, {time.strftime('%Y-%m-%d')}, load average "
-        f"{load:.1f} when written."
+        f"{load:.1f} when written. Packages: {package_versions()}."
     )

@@ -42,6 +42,12 @@ def test_quick_run_writes_out_bench_and_leaves_results_md_alone(
     assert json.loads((out / "durations.json").read_text())["paper"]["quick"] > 0
     assert f"results: {out / 'RESULTS.md'}" in printed
     assert tracked.read_bytes() == before  # only --record writes the tracked tables
+    # the machine line names the installed versions that change the numbers
+    import numpy
+    import pinocchio
+
+    assert f"numpy {numpy.__version__}, " in results
+    assert f"pin {pinocchio.__version__}, " in results
 
 
 @pytest.mark.parametrize(
