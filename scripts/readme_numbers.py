@@ -8,7 +8,11 @@ The block sits between ``<!-- paper-table -->`` and ``<!-- /paper-table -->`` in
 README.md: the table the command prints and its last line (the total wall time the
 user sees, and the simulations' share of it), and the machine's cores and load
 average while it ran. With ``--check`` the wall-time and machine lines are not
-compared (they vary from run to run and with the machine's load).
+compared (they vary from run to run and with the machine's load), and neither is the
+value of case 1's final θ₃: with nothing spared, θ₃ drifts in the null direction
+wherever round-off takes it (0.0448 rad on one install, 0.1158 on another, the same
+code). What the table says of it is checked instead: it ends at least
+``CASE1_AWAY_RAD`` from the goal.
 """
 
 from __future__ import annotations
@@ -53,9 +57,26 @@ def block(output: str) -> str:
     return f"{BEGIN}\n```\n{output}```\n{END}"
 
 
-def _timeless(text: str) -> str:
+#: Case 1's final θ₃ must end at least this far from the goal, rad (case 2 ends
+#: within 0.01 of it; case 1 has no room to move it).
+CASE1_AWAY_RAD = 0.5
+THETA3 = re.compile(r"^final theta3 \(rad\)\s+(\S+) \(goal (\S+)\)(.*)$")
+
+
+def _comparable(text: str) -> str:
+    """The table without its wall times and machine line, and case 1's final θ₃ as
+    whether it stayed away from the goal (module docstring)."""
     skip = ("wall time", "(machine: ")
-    return "\n".join(line for line in text.splitlines() if not any(k in line for k in skip))
+    lines = []
+    for line in text.splitlines():
+        if any(k in line for k in skip):
+            continue
+        found = THETA3.match(line)
+        if found is not None:
+            away = abs(float(found.group(1)) - float(found.group(2))) >= CASE1_AWAY_RAD
+            line = f"final theta3 (rad) case 1 away from the goal: {away};{found.group(3)}"
+        lines.append(line)
+    return "\n".join(lines)
 
 
 def main(argv: list[str]) -> int:
@@ -68,10 +89,13 @@ def main(argv: list[str]) -> int:
     new = block(paper_output(None if check else ROOT / "docs" / "img"))
     if check:
         old = pattern.search(readme).group(0)  # type: ignore[union-attr]
-        if _timeless(old) != _timeless(new):
+        if _comparable(old) != _comparable(new):
             print("README.md's table differs from a run of `sparedof paper`:\n" + new)
             return 1
-        print("README.md's table matches a run of `sparedof paper` (wall times not compared)")
+        print(
+            "README.md's table matches a run of `sparedof paper` "
+            "(wall times and the value of case 1's θ₃ not compared)"
+        )
         return 0
     README.write_text(pattern.sub(lambda _: new, readme))
     print(f"rewrote the table in {README}")

@@ -90,3 +90,23 @@ def test_readme_table_is_a_run_of_sparedof_paper() -> None:
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "simulation wall time (s)" in README and "total wall time" in README
+
+
+def test_the_check_compares_case_1_theta3_by_what_the_table_says() -> None:
+    """Case 1's final θ₃ drifts with round-off (0.0448 rad on one install, 0.1158 on
+    another, the same code): the check asks that it stays away from the goal, and
+    compares case 2's value exactly."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "readme_numbers", ROOT / "scripts" / "readme_numbers.py"
+    )
+    assert spec is not None and spec.loader is not None
+    numbers = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(numbers)
+    row = "final theta3 (rad)               {} (goal -1.0472)  {} (goal -1.0472)"
+    table = "redundancy found at (s)   none   2.67\n" + row
+    same = numbers._comparable(table.format("0.0448", "-1.0464"))
+    assert numbers._comparable(table.format("0.1158", "-1.0464")) == same
+    assert numbers._comparable(table.format("-1.0400", "-1.0464")) != same  # case 1 at the goal
+    assert numbers._comparable(table.format("0.0448", "-1.0300")) != same  # case 2 moved
