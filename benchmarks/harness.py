@@ -243,6 +243,11 @@ class Bench:
     def write(self, path: Path | None = None) -> Path:
         """Replace (or append) this bench's section of a results file; returns the file.
 
+        What the section holds between ``<!-- history:NAME -->`` and
+        ``<!-- /history:NAME -->`` was written by hand (what earlier runs measured,
+        and why they changed). It is kept, after the new tables; the rest of the
+        section is replaced.
+
         Args:
             path: the file (default: :func:`results_path`: ``out/bench/RESULTS.md``
                 unless recording).
@@ -260,18 +265,25 @@ class Bench:
                 "measured in the same process.\n\n"
             )
         )
-        block = f"{begin}\n{self.markdown()}{end}"
         if begin in text and end in text:
             head, rest = text.split(begin, 1)
-            _, tail = rest.split(end, 1)
-            text = head + block + tail
+            old, tail = rest.split(end, 1)
+            text = head + f"{begin}\n{self.markdown()}{self._history(old)}{end}" + tail
         else:
-            text = text.rstrip("\n") + "\n\n" + block + "\n"
+            text = text.rstrip("\n") + "\n\n" + f"{begin}\n{self.markdown()}{end}" + "\n"
         tmp = path.with_name(f".{path.name}.tmp")
         tmp.write_text(text)
         os.replace(tmp, path)
         print(f"[{self.name}] wrote {path}", flush=True)
         return path
+
+    def _history(self, section: str) -> str:
+        """The hand-written part of an old section, markers included ("" if none)."""
+        begin, end = f"<!-- history:{self.name} -->", f"<!-- /history:{self.name} -->"
+        if begin not in section or end not in section.split(begin, 1)[1]:
+            return ""
+        kept = section.split(begin, 1)[1].split(end, 1)[0]
+        return f"\n{begin}{kept}{end}\n"
 
 
 #: The installed packages whose versions change the numbers (their linear algebra, the
