@@ -133,11 +133,19 @@ def faults_measure(run: Any, parameters: dict[str, Any]) -> Callable[[Any], dict
     return finish
 
 
+def true_image_error(log: Any, feats: Any, after_s: float, task: str = "servo") -> np.ndarray:
+    """x_d − x(q) over the steps with t >= after_s, px, (K, m): the error of where the
+    points really are (``feats``: the truth's features, Pinocchio), whatever the
+    tracker reported."""
+    after = log.t >= after_s - 1e-12
+    true_x = np.array([feats.value(q) for q in log.q[after]])
+    return np.asarray(log.tasks[task]["x_d"][after] - true_x, dtype=float)
+
+
 def _figures(log: Any, after_s: float, servo: Any, feats: Any, watch: Watch, inner: Any) -> dict:
     data = log.tasks["servo"]
     after = log.t >= after_s - 1e-12
-    true_x = np.array([feats.value(q) for q in log.q[after]])
-    err = data["x_d"][after] - true_x
+    err = true_image_error(log, feats, after_s)
     used = np.repeat(data["used"][after] > 0.5, 2, axis=1)
     detect = [d.t for d in log.detections if d.kind == "detect"]
     final = null_space(feats.jacobian(log.q[-1]), 1e-6, 1e-9)

@@ -270,7 +270,7 @@ class Bench:
             old, tail = rest.split(end, 1)
             text = head + f"{begin}\n{self.markdown()}{self._history(old)}{end}" + tail
         else:
-            text = text.rstrip("\n") + "\n\n" + f"{begin}\n{self.markdown()}{end}" + "\n"
+            text = text.rstrip("\n") + f"\n\n{begin}\n{self.markdown()}{end}\n"
         tmp = path.with_name(f".{path.name}.tmp")
         tmp.write_text(text)
         os.replace(tmp, path)
@@ -280,10 +280,9 @@ class Bench:
     def _history(self, section: str) -> str:
         """The hand-written part of an old section, markers included ("" if none)."""
         begin, end = f"<!-- history:{self.name} -->", f"<!-- /history:{self.name} -->"
-        if begin not in section or end not in section.split(begin, 1)[1]:
-            return ""
-        kept = section.split(begin, 1)[1].split(end, 1)[0]
-        return f"\n{begin}{kept}{end}\n"
+        _, opened, after = section.partition(begin)
+        kept, closed, _ = after.partition(end)
+        return f"\n{begin}{kept}{end}\n" if opened and closed else ""
 
 
 #: The installed packages whose versions change the numbers (their linear algebra, the

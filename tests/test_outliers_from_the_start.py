@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from benchmarks.bench_faults import true_image_error
 
 from sparedof.scenario import load_scenario
 
@@ -26,9 +27,7 @@ def _inlier_rms(paper, **faults) -> float:
     run = paper.build({"case": "2", "duration": SECONDS, **faults}).runs[-1]
     features = run.simulation.truth["servo"].features
     log = run.execute(progress=False)
-    after = log.t >= 1.0
-    true_x = np.array([features.value(q) for q in log.q[after]])
-    return float(np.sqrt(np.mean((log.tasks["servo"]["x_d"][after] - true_x) ** 2)))
+    return float(np.sqrt(np.mean(true_image_error(log, features, 1.0) ** 2)))
 
 
 @pytest.mark.parametrize("outlier_px", [300.0, 0.0], ids=["300 px", "anywhere"])
