@@ -8,16 +8,16 @@ import pytest
 from scipy import stats
 
 from sparedof.errors import ConfigurationError, ShapeError
-from sparedof.estimation.robust import OutlierGate, _chi2_quantile
+from sparedof.estimation.robust import OutlierGate, chi2_quantile
 
 
 @pytest.mark.parametrize("p", [0.25, 0.5, 0.999999])
-def test_chi2_quantile_against_scipy(p: float) -> None:
+def testchi2_quantile_against_scipy(p: float) -> None:
     for d in (1, 2):  # exact forms
-        assert _chi2_quantile(d, p) == pytest.approx(stats.chi2.ppf(p, d), rel=1e-9)
+        assert chi2_quantile(d, p) == pytest.approx(stats.chi2.ppf(p, d), rel=1e-9)
     if p < 0.9:  # Wilson–Hilferty, used for the scale's quartile
         for d in (3, 6):
-            assert _chi2_quantile(d, p) == pytest.approx(stats.chi2.ppf(p, d), rel=0.02)
+            assert chi2_quantile(d, p) == pytest.approx(stats.chi2.ppf(p, d), rel=0.02)
 
 
 def _stream(rng, frames, P=4, slope=200.0, noise=0.2):

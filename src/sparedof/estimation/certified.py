@@ -212,6 +212,12 @@ class CertifiedEstimator:
         self.min_excitation = 2.0
 
     @property
+    def identifying(self) -> bool:
+        """Whether the identification phase is on: no prior, and the shortest window
+        not yet full of complete pairs."""
+        return self.identify and self._filled < self._lengths[0]
+
+    @property
     def identification_pairs(self) -> int:
         """Pairs of the identification phase (0 without one): the shortest window."""
         return self._lengths[0] if self.identify else 0

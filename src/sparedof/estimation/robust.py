@@ -55,7 +55,7 @@ import numpy as np
 from sparedof.checks import positive
 from sparedof.errors import ConfigurationError, ShapeError
 
-__all__ = ["DOMINANCE", "GATE_2DOF", "SLOPE_GATE_2DOF", "OutlierGate"]
+__all__ = ["DOMINANCE", "GATE_2DOF", "SLOPE_GATE_2DOF", "OutlierGate", "chi2_quantile"]
 
 #: χ²₂ quantile at p = 1 − 10⁻⁶ (−2 ln 1e-6): a good 2-D residual fails once in 10⁶ frames.
 GATE_2DOF = 27.63
@@ -89,7 +89,7 @@ def _normal_quantile(p: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def _chi2_quantile(d: int, p: float) -> float:
+def chi2_quantile(d: int, p: float) -> float:
     """The p-quantile of a χ² with d degrees of freedom: exact for d = 1 (Φ⁻¹((1 + p)/2)²)
     and d = 2 (−2 ln(1 − p)); Wilson–Hilferty otherwise (a few % at the centre)."""
     if d == 1:
@@ -151,7 +151,7 @@ class OutlierGate:
         self._fill = 0
         self._slope2: float | None = None
         self._frames = 0
-        self._chi_q = _chi2_quantile(self.dim, QUANTILE)
+        self._chi_q = chi2_quantile(self.dim, QUANTILE)
         self._inflate = 1.0
         self._consistent = np.zeros(self.points, dtype=int)
         self._pending = False  # some point is counting consistent frames
@@ -258,6 +258,21 @@ class OutlierGate:
         self.rejected += failed
         self._pending = bool(self._consistent.any())
         return passed
+
+    def learn_scale(self, residual: np.ndarray, step_motion: float) -> None:
+        """Feed the scale with one-step residuals another screen trusted (the servo's
+        identification phase, ``sparedof.estimation.identification``), so that the gate
+        has a scale when it takes over; nothing is tested or counted.
+
+        Args:
+            residual: (k, d) one-step residuals x − x_prev − Ĵ Δθ of trusted points, px.
+            step_motion: |Δθ| of the step, rad.
+        """
+        r = np.asarray(residual, dtype=float).reshape(-1, self.dim)
+        r2 = (r * r).sum(axis=1)
+        r2 = r2[np.isfinite(r2)]
+        if step_motion > MIN_MOTION and r2.size:
+            self._remember(r2 * (1.0 / (step_motion * step_motion)))
 
     def _limit(self, slope2: float, motion2: Any) -> Any:
         """The allowance on |r|² for joint motions² ``motion2`` (rad², float or array)."""

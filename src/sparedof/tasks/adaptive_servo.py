@@ -38,6 +38,7 @@ import numpy as np
 
 from sparedof.checks import as_vector, readonly
 from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.estimation.identification import IdentificationScreen
 from sparedof.estimation.robust import OutlierGate
 from sparedof.log import Detection
 from sparedof.measurement import as_measurement
@@ -228,7 +229,20 @@ class AdaptiveVisualServo(Task):
             )
         self.outlier_gate: OutlierGate | None = gate
         self.min_points = int(min_points)
+        self.missing = np.zeros(self.points, dtype=int)  # observations with the point missing
+        #: the identification phase's screen (None: no such phase, or no gate)
+        self.identification_screen: IdentificationScreen | None = None
+        self._identifying = gate is not None and bool(getattr(self.estimator, "identifying", False))
+        if self._identifying:
+            self.identification_screen = IdentificationScreen(self.points, d, self.n)
+        # frames held until the screen's first verdicts: (x, present, q, t, designed part)
+        self._held_frames: list[tuple[np.ndarray, np.ndarray, np.ndarray, float, Any]] = []
+        self._reset_tracking()
+
+    def _reset_tracking(self) -> None:
+        """Forget which points were trusted when (anchors, gaps, held steps)."""
         P = self.points
+        self._q_prev = None
         self._used = np.zeros(P, dtype=bool)  # trusted in the last observation
         self._rows_used = np.zeros(self.m, dtype=bool)
         self._all_used = False
@@ -243,7 +257,6 @@ class AdaptiveVisualServo(Task):
         self._x_meas = np.full(self.m, np.nan)  # last measurement, trusted or not
         self._x_prev_used = np.full(self.m, np.nan)  # last measurement, NaN where not trusted
         self._J_used: np.ndarray | None = None
-        self.missing = np.zeros(P, dtype=int)  # observations with the point missing
 
     @property
     def size(self) -> int:
@@ -274,11 +287,15 @@ class AdaptiveVisualServo(Task):
         d = self.point_size
         present = valid if d == 1 else np.asarray(valid.reshape(self.points, d).all(axis=1))
         self.missing += ~present
-        if self._q_prev is None:
+        if self._identifying and not getattr(self.estimator, "identifying", False):
+            self._identifying = False  # identified: the gate takes over
+        if self._identifying:
+            used = self._identify_frame(x, present, q, float(state.t))
+        elif self._q_prev is None:
             used = present.copy()
         else:
             used = self._screen(x, present, q)
-            self._learn(x, used, q, float(state.t))
+            self._learn(x, used, q, float(state.t), self._excited())
         self._remember(x, used, q)
         self._x_d_prev, self._t_prev = self._x_d if self.step else None, self._t_obs
         if self._t_obs is not None:
@@ -327,8 +344,50 @@ class AdaptiveVisualServo(Task):
         passed = gate.screen(residual.reshape(P, d), motion, fresh, step.reshape(P, d), step_motion)
         return present & (passed | (gap == 0))
 
-    def _learn(self, x: np.ndarray, used: np.ndarray, q: np.ndarray, t: float) -> None:
-        """Feed the estimator: the rows trusted now and at the previous observation.
+    def _identify_frame(self, x: np.ndarray, present: np.ndarray, q: np.ndarray, t: float) -> Any:
+        """The points to trust in a frame of the identification phase, by the phase's
+        screen (``sparedof.estimation.identification``); the estimator is fed as usual.
+        Until the screen's first verdicts nothing is learnt (Ĵ = 0: the servo commands
+        only the designed excitation); then the held frames are replayed with theirs."""
+        screen = self.identification_screen
+        if screen is None:  # (only built with a gate)
+            raise ConfigurationError(f"{self.name}: no identification screen")
+        excited = self._excited() if self._q_prev is not None else None
+        screen.add(q, x, present)
+        if not screen.ready:
+            self._held_frames.append((x, present, q, t, excited))
+            return present.copy()
+        verdicts = screen.verdicts()
+        if self._held_frames:
+            self._reset_tracking()
+            for (xi, pi, qi, ti, ei), vi in zip(self._held_frames, verdicts, strict=False):
+                if self._q_prev is not None:
+                    self._learn_screened(xi, pi & vi, qi, ti, ei)
+                self._remember(xi, pi & vi, qi)
+            self._held_frames = []
+        used = present & verdicts[-1]
+        if self._q_prev is not None:
+            self._learn_screened(x, used, q, t, excited)
+        return used
+
+    def _learn_screened(
+        self, x: np.ndarray, used: np.ndarray, q: np.ndarray, t: float, excited: Any
+    ) -> None:
+        """:meth:`_learn` for a frame another screen judged; its one-step residuals
+        (points trusted at both ends) feed the gate's scale for when it takes over."""
+        gate = self.outlier_gate
+        if gate is not None:
+            dq = q - self._q_prev
+            r = x - self._x_prev_used - _raw_jacobian(self.estimator).dot(dq)
+            both = np.repeat(used & self._used, self.point_size)
+            gate.learn_scale(r[both], math.sqrt(float(dq.dot(dq))))
+        self._learn(x, used, q, t, excited)
+
+    def _learn(
+        self, x: np.ndarray, used: np.ndarray, q: np.ndarray, t: float, excited: Any
+    ) -> None:
+        """Feed the estimator: the rows trusted now and at the previous observation
+        (``excited``: the designed excitation's part of the step, or None).
 
         After a gap (some point not trusted) of at most ``bridge`` observations, every
         point back: one pair over the gap on every row instead (the steps of the gap
@@ -337,7 +396,6 @@ class AdaptiveVisualServo(Task):
         est = self.estimator
         dq = q - self._q_prev
         dx = x - self._x_prev_used
-        excited = self._excited()
         if both.all():  # the usual step: every point trusted now and before
             kw: dict[str, Any] = {"designed": excited} if excited is not None else {}
             self.accepted = bool(est.update(dq, dx, **kw))
@@ -346,7 +404,9 @@ class AdaptiveVisualServo(Task):
         gap = self._since_all  # observations since the last one with every point trusted
         every = bool(used.all())
         held = self._held
-        bridge = self.bridge
+        # identifying, the plant is one affine map about one configuration: a pair over
+        # any gap is exact (complete frames are rare with many wrong points)
+        bridge: float = math.inf if self._identifying else self.bridge
         if every and 1 <= gap <= bridge and self._all_x is not None:
             pair = (q - self._all_q, x - self._all_x)  # every point back: one pair
             kw = {"frames": gap + 1} if self._takes_frames else {}
@@ -454,7 +514,7 @@ class AdaptiveVisualServo(Task):
         at ``observe``; at another time, measured afresh, without screening)."""
         if self._t_obs is not None and state.t == self._t_obs:
             if self._excitation is not None:
-                return self._excitation.stack(self._jacobian_used(), self._e_ctrl)[1]
+                return self._excitation.stack(self._jacobian_used(), self._e_ctrl, self.damping)[1]
             return self._e_ctrl
         x, valid, x_d = self._measure(state)
         return readonly(np.where(valid, x_d - x, 0.0))
@@ -466,7 +526,7 @@ class AdaptiveVisualServo(Task):
         the designed excitation, its rows below."""
         J = self._jacobian_used()
         if self._excitation is not None and self._t_obs is not None and state.t == self._t_obs:
-            return self._excitation.stack(J, self._e_ctrl)[0]
+            return self._excitation.stack(J, self._e_ctrl, self.damping)[0]
         return J
 
     def _jacobian_used(self) -> np.ndarray:
@@ -509,6 +569,16 @@ class AdaptiveVisualServo(Task):
         v = ex.spared_velocity
         return v if v.any() else None
 
+    def _rejected(self) -> np.ndarray:
+        """(P,) frames each point was not trusted in for a residual: the gate's and the
+        identification screen's."""
+        out = np.zeros(self.points, dtype=int)
+        if self.outlier_gate is not None:
+            out += self.outlier_gate.rejected
+        if self.identification_screen is not None:
+            out += self.identification_screen.rejected
+        return out
+
     def metrics(self) -> dict[str, Any]:
         """x, x_d, error (px; NaN on rows not trusted), sigma (singular values of Ĵ),
         d (UD pivots), rank, and the tracking health: ``used`` (P,) 1 for a trusted
@@ -519,7 +589,6 @@ class AdaptiveVisualServo(Task):
         if sigma is None:
             sigma = np.linalg.svd(np.asarray(est.J), compute_uv=False)
         e = self._e if self._all_used else np.where(self._rows_used, self._e, np.nan)
-        gate = self.outlier_gate
         out: dict[str, Any] = {
             "x": self._x.copy(),
             "x_d": self._x_d.copy(),
@@ -528,9 +597,7 @@ class AdaptiveVisualServo(Task):
             "rank": int(est.rank),
             "used": self._used.astype(float),
             "idle": float(self.idle),
-            "rejected": (gate.rejected if gate is not None else np.zeros(self.points)).astype(
-                float
-            ),
+            "rejected": self._rejected().astype(float),
             "missing": self.missing.astype(float),
         }
         # a "plain" estimator has no UD pivots (its .d raises rather than being None)
