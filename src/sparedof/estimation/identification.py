@@ -50,7 +50,7 @@ MAX_STEPS = 20
 
 
 def trimmed_affine_fit(
-    A: np.ndarray, Y: np.ndarray, keep: np.ndarray | None = None
+    A: np.ndarray, Y: np.ndarray, keep: np.ndarray | None = None, floor2: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Least trimmed squares of Y ≈ A B by concentration steps.
 
@@ -58,11 +58,14 @@ def trimmed_affine_fit(
         A: (F, p) regressors (a column of ones for the offset), F > p.
         Y: (F, d) observations.
         keep: (F,) bool, the frames to start from (default: all, least squares).
+        floor2: squared residuals at or below this are never trimmed. Noise-free, every
+            residual is round-off: trimming to the h smallest would keep an arbitrary
+            half, which need not excite every joint.
 
     Returns:
         (B (p, d), r2 (F,) squared residual norms |Y_f − A_f B|², keep (F,) bool: the
-        h frames of the final fit, h = max(⌈F / 2⌉, p + 2): half the frames may be
-        wrong).
+        frames of the final fit: the h = max(⌈F / 2⌉, p + 2) best, and every one at or
+        below ``floor2``; half the frames may be wrong).
     """
     F, p = A.shape
     h = min(F, max((F + 1) // 2, p + 2))
@@ -72,8 +75,7 @@ def trimmed_affine_fit(
     for _ in range(MAX_STEPS):
         B = np.linalg.lstsq(A[keep], Y[keep], rcond=None)[0]
         r2 = ((Y - A @ B) ** 2).sum(axis=1)
-        new = np.zeros(F, dtype=bool)
-        new[np.argpartition(r2, h - 1)[:h]] = True
+        new = r2 <= max(float(np.partition(r2, h - 1)[h - 1]), floor2)
         if np.array_equal(new, keep):
             break
         keep = new
@@ -167,7 +169,8 @@ class IdentificationScreen:
             keep0 = None
             if start is not None and start.size <= rows.size:
                 keep0 = np.concatenate([start, np.ones(rows.size - start.size, dtype=bool)])
-            _, r2, keep = trimmed_affine_fit(A[rows], X[rows, p], keep0)
+            floor2 = self.gate * self.floor2
+            _, r2, keep = trimmed_affine_fit(A[rows], X[rows, p], keep0, floor2)
             self._keep[p] = keep
             scale2 = float(np.quantile(r2[keep], QUANTILE)) / self._chi_q
             out[rows, p] = r2 <= self.gate * (self.floor2 + scale2)

@@ -22,6 +22,10 @@ kept all three task directions unresolved, tracked at 22–37 px instead of ~10)
 only the part of D outside Ĵ's row space (singular values above the task's damping)
 becomes rows, with the error g Bᵀ w / K; the rest is fed forward through the task's
 own rows, e + Ĵ w / K. The level then commands Ĵ⁺ K e + w (up to the damping).
+This holds while nothing is latched. With a latch every requested direction stays a
+row, as before: the additive form there made the README's Panda stack release and
+re-detect its 2 directions three times in 20 s and end with none (the statement's
+budgets were measured with the pinned form; docs/notes/trackers.md).
 
 Directions inside what the task already spares (the estimator's latched redundancy,
 kept under excitation so the statement can be renewed) get no rows: the levels
@@ -55,6 +59,7 @@ class Excitation:
         self._D = np.zeros((n, 0))
         self._w = np.zeros(n)
         self._scale, self._gain = ROW_SCALE, 1.0
+        self._additive = True
         self._stacked: tuple[np.ndarray, ...] | None = None
         self.velocity = np.zeros(n)
         self.spared_velocity = np.zeros(n)
@@ -80,7 +85,8 @@ class Excitation:
         # levels below would otherwise cancel the signal in the room they are given)
         N = getattr(estimator, "redundant_directions", None)
         inside = np.zeros(j, dtype=bool)
-        if N is not None and np.ndim(N) == 2 and np.shape(N)[1]:
+        latched = N is not None and np.ndim(N) == 2 and bool(np.shape(N)[1])
+        if latched:
             inside = np.linalg.norm(np.asarray(N).T @ D, axis=0) > 1.0 - 1e-6
         s1 = float(np.linalg.norm(J, 2)) if J.size else 0.0
         g = max(ROW_SCALE, s1)
@@ -89,6 +95,7 @@ class Excitation:
         self._D = D[:, out]
         self._w = D[:, out] @ u[out]
         self._stacked = None
+        self._additive = not latched
         self.velocity = D @ u
         self.spared_velocity = D[:, inside] @ u[inside]
         self.displacement = D @ step
@@ -113,12 +120,16 @@ class Excitation:
         cached = self._stacked
         if cached is not None and cached[0] is J and cached[1] is e:
             return cached[2], cached[3]
-        _, s, Vt = np.linalg.svd(J, full_matrices=False)
-        Vr = Vt[s > max(damping, 1e-12 * (s[0] if s.size else 0.0))].T
-        outside = self._D - Vr @ (Vr.T @ self._D)
-        Ub, sb, _ = np.linalg.svd(outside, full_matrices=False)
-        rows = self._scale * Ub[:, sb > 1e-6].T
+        if self._additive:
+            _, s, Vt = np.linalg.svd(J, full_matrices=False)
+            Vr = Vt[s > max(damping, 1e-12 * (s[0] if s.size else 0.0))].T
+            outside = self._D - Vr @ (Vr.T @ self._D)
+            Ub, sb, _ = np.linalg.svd(outside, full_matrices=False)
+            rows = self._scale * Ub[:, sb > 1e-6].T
+            fed = e + J @ self._w / self._gain
+        else:  # latched: every requested direction pinned (the module doc)
+            rows, fed = self._scale * self._D.T, e
         Js = np.vstack([J, rows])
-        es = np.concatenate([e + J @ self._w / self._gain, rows @ self._w / self._gain])
+        es = np.concatenate([fed, rows @ self._w / self._gain])
         self._stacked = (J, e, Js, es)
         return Js, es
