@@ -12,7 +12,7 @@ from sparedof.estimation.robust import OutlierGate, chi2_quantile
 
 
 @pytest.mark.parametrize("p", [0.25, 0.5, 0.999999])
-def testchi2_quantile_against_scipy(p: float) -> None:
+def test_chi2_quantile_against_scipy(p: float) -> None:
     for d in (1, 2):  # exact forms
         assert chi2_quantile(d, p) == pytest.approx(stats.chi2.ppf(p, d), rel=1e-9)
     if p < 0.9:  # Wilson–Hilferty, used for the scale's quartile

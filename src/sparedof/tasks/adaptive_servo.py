@@ -19,7 +19,12 @@ Real trackers lose points and report wrong ones (docs/notes/trackers.md):
   an :class:`~sparedof.estimation.robust.OutlierGate` rejects a residual the noise
   cannot explain, so one bad frame (or a burst) moves neither Ĵ nor the detector nor
   the command. A point that comes back is tested against its prediction and taken
-  again (re-acquired).
+  again (re-acquired);
+- while the estimator identifies its Jacobian from nothing (Ĵ(0) = 0: no prediction
+  to test against), an :class:`~sparedof.estimation.identification.IdentificationScreen`
+  tests each frame against one robust fit of all the phase's frames instead; the
+  estimator's updates wait for its first verdicts (6 n + 8 frames) and the held frames
+  are then replayed with theirs.
 
 Moving targets: the stack asks the task for the velocity K e; with feed-forward
 (default) the servo asks for K e + ẋ_d, with ẋ_d the target's own ``velocity(t)``
@@ -344,7 +349,9 @@ class AdaptiveVisualServo(Task):
         passed = gate.screen(residual.reshape(P, d), motion, fresh, step.reshape(P, d), step_motion)
         return present & (passed | (gap == 0))
 
-    def _identify_frame(self, x: np.ndarray, present: np.ndarray, q: np.ndarray, t: float) -> Any:
+    def _identify_frame(
+        self, x: np.ndarray, present: np.ndarray, q: np.ndarray, t: float
+    ) -> np.ndarray:
         """The points to trust in a frame of the identification phase, by the phase's
         screen (``sparedof.estimation.identification``); the estimator is fed as usual.
         Until the screen's first verdicts nothing is learnt (Ĵ = 0: the servo commands
@@ -360,7 +367,8 @@ class AdaptiveVisualServo(Task):
         verdicts = screen.verdicts()
         if self._held_frames:
             self._reset_tracking()
-            for (xi, pi, qi, ti, ei), vi in zip(self._held_frames, verdicts, strict=False):
+            # the held frames, then (below) this one: the screen's last row
+            for (xi, pi, qi, ti, ei), vi in zip(self._held_frames, verdicts[:-1], strict=True):
                 if self._q_prev is not None:
                     self._learn_screened(xi, pi & vi, qi, ti, ei)
                 self._remember(xi, pi & vi, qi)
