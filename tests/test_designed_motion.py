@@ -113,9 +113,7 @@ def test_the_servo_tells_the_estimator_what_its_excitation_moved() -> None:
             return super().update(dtheta, dx, rows, frames=frames, designed=designed)
 
     est = Recording(np.zeros((4, 6)))
-    # through the identification: its frames are held for the screen's first verdicts
-    # (6 n + 8 of them) and replayed, each with the displacement of its own step
-    steps = est.identification_pairs + 1
+    steps = est.identification_pairs - 4  # within the identification
     servo = AdaptiveVisualServo(lambda s: J @ s.q, np.zeros(4), estimator=est, gain=5.0)
     q = np.zeros(6)
     dt = 0.02

@@ -1,6 +1,6 @@
-"""The identification phase's robust screen (estimation/identification.py), the servo's
-use of it, and the designed excitation added to (not traded against) the task's
-command while nothing is latched (tasks/excitation.py).
+"""The identification phase's robust screen (estimation/identification.py) and the
+servo's use of it: a replay of the phase on its verdicts when the gate let a wrong
+point in, nothing changed when it did not.
 
 References: exact least squares on the frames known to be good; the truth's
 Jacobian (Pinocchio) and the fault injector's record of which points it replaced."""
@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 
 from plants import plant
-from sparedof.errors import ShapeError
+from sparedof.errors import ConfigurationError, ShapeError
 from sparedof.estimation import CertifiedEstimator
 from sparedof.estimation.identification import IdentificationScreen, trimmed_affine_fit
 from sparedof.scenario import load_scenario
-from sparedof.tasks.excitation import Excitation
 
 SWAP = Path(__file__).resolve().parents[1] / "tasks" / "urdf_swap.py"
 
@@ -97,38 +96,46 @@ def test_missing_points_get_no_verdict_and_bad_frames_raise() -> None:
     assert screen.frames == frames  # nothing stored
 
 
-def test_designed_velocity_is_added_to_the_task_command_while_nothing_is_latched() -> None:
-    """Identifying (D = I, every joint, nothing latched): the level's least-squares
-    command is Ĵ⁺ K e + w exactly, w the designed velocity; pinning rows g Dᵀ would have
-    traded the task's command against w along Ĵ's row space."""
-    J = plant(4, 6, [900.0, 700.0, 500.0, 300.0], seed=3)
-    est = CertifiedEstimator(np.zeros((4, 6)))
-    ex = Excitation(6, seed=0)
-    K, dt = 5.0, 0.02
-    ex.plan(est, J, K, dt)
-    e = np.array([3.0, -2.0, 1.0, 0.5])
-    Js, es = ex.stack(J, e, damping=20.0)
-    v = np.linalg.lstsq(Js, K * es, rcond=None)[0]
-    expected = np.linalg.pinv(J) @ (K * e) + ex.velocity
-    assert np.allclose(v, expected, atol=1e-9)
-    assert np.linalg.norm(ex.velocity) > 0.0
-    pinned = np.vstack([J, 1000.0 * np.eye(6)])
-    v_pinned = np.linalg.lstsq(pinned, K * np.concatenate([e, 1000.0 * ex.velocity / K]))[0]
-    assert not np.allclose(v_pinned, expected, atol=1e-3)  # what the rows alone did
-
-
 @pytest.fixture(scope="module")
 def swap():
     return load_scenario(SWAP)
 
 
-def _identification(swap, seed: int) -> tuple[list[int], list[float]]:
+def test_restore_takes_a_copys_state_in_place() -> None:
+    """restore(saved): the same object, with the saved state (Ĵ, pivots, window,
+    steps) and the same updates after it as the saved copy; saved is not touched."""
+    J = plant(4, 6, [900.0, 700.0, 500.0, 300.0], seed=3)
+    rng = np.random.default_rng(0)
+    steps = [rng.normal(scale=0.02, size=6) for _ in range(60)]
+    est = CertifiedEstimator(np.zeros((4, 6)))
+    for dq in steps[:10]:
+        est.update(dq, J @ dq)
+    saved = est.copy()
+    for dq in steps[10:40]:
+        est.update(dq, J @ dq + rng.normal(scale=50.0, size=4))  # a spoilt stretch
+    holder = est
+    est.restore(saved)
+    assert holder is est
+    assert np.array_equal(est.J, saved.J) and np.array_equal(est.d, saved.d)
+    assert est.steps == saved.steps
+    twin = saved.copy()
+    for dq in steps[40:]:
+        est.update(dq, J @ dq)
+        twin.update(dq, J @ dq)
+    assert np.array_equal(est.J, twin.J) and est.status == twin.status
+    assert saved.steps == 10  # untouched by what est did after
+    with pytest.raises(ConfigurationError):
+        est.restore(CertifiedEstimator(np.zeros((4, 5))))
+
+
+def _identification(swap, seed: int, **params) -> tuple[list[int], list[float], int]:
     """The Panda swap-in at 40 % outliers of 300 px (4 s): per screened frame of the
     identification, the wrong points the servo trusted; the relative error of Ĵ when
-    the identification ended."""
+    the identification ended; the servo's replays of the phase."""
     from benchmarks.bench_faults import _servo
 
-    run = swap.build({"outliers": 0.4, "outlier_px": 300.0, "seed": seed, "duration": 4.0})
+    params = {"outliers": 0.4, "outlier_px": 300.0, **params}
+    run = swap.build({**params, "seed": seed, "duration": 4.0})
     run = run.runs[0]
     servo = _servo(run.simulation.stack)
     faulty = servo.sensor  # the fault injector: its record of what it replaced
@@ -150,7 +157,7 @@ def _identification(swap, seed: int) -> tuple[list[int], list[float]]:
 
     servo.observe = watched
     run.execute(progress=False)
-    return trusted_wrong, end
+    return trusted_wrong, end, servo.identification_replays
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -158,8 +165,18 @@ def test_panda_identification_trusts_no_wrong_point_at_forty_percent(swap, seed:
     """The Panda swap-in with 40 % of its points 300 px off from the first frame: the
     identification phase trusts no wrong point, and its Ĵ ends within 20 % of the
     truth (before the screen: 37 wrong points in the first second, ‖Ĵ − J‖/‖J‖ = 7)."""
-    trusted_wrong, end = _identification(swap, seed)
+    trusted_wrong, end, replays = _identification(swap, seed)
     assert end, "the identification did not end in 4 s"
+    assert replays >= 1  # the gate had let wrong points in
     assert len(trusted_wrong) >= 20  # frames judged by the screen
     assert sum(trusted_wrong) == 0
     assert end[0] < 0.2
+
+
+def test_a_clean_identification_is_the_gates_own(swap) -> None:
+    """Camera noise, no outliers: the screen judges the phase's last frames, agrees
+    with what the gate let in, and replays nothing (so the run is the gate's alone)."""
+    trusted_wrong, end, replays = _identification(swap, 0, outliers=0.0, noise_px=0.3)
+    assert end, "the identification did not end in 4 s"
+    assert trusted_wrong and sum(trusted_wrong) == 0  # the screen judged frames
+    assert replays == 0

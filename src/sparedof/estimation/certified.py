@@ -752,6 +752,24 @@ class CertifiedEstimator:
         """An independent deep copy."""
         return copy.deepcopy(self)
 
+    def restore(self, saved: CertifiedEstimator) -> None:
+        """Take the whole state of ``saved`` (a :meth:`copy` of this estimator made
+        earlier), in place: whoever holds this object sees the restored estimator.
+        ``saved`` is not changed; a detection pause now in force stays in force.
+
+        Raises:
+            ConfigurationError: ``saved`` is not a CertifiedEstimator of this shape.
+        """
+        shape = (saved._m, saved._n) if isinstance(saved, CertifiedEstimator) else None
+        if shape != (self._m, self._n):
+            raise ConfigurationError(
+                f"restore: needs a CertifiedEstimator of m={self._m}, n={self._n}, got {saved!r}"
+            )
+        paused = self._paused
+        self.__dict__.update(copy.deepcopy(saved.__dict__))
+        if self._paused != paused:
+            self.pause_detection(paused)
+
     def __repr__(self) -> str:
         return (
             f"CertifiedEstimator(m={self._m}, n={self._n}, window={self.window}, "

@@ -30,9 +30,10 @@ uncorrelated with the joints it is their mean, and the trimming separates them w
 they are a few times the good points' spread (tests/test_identification_screen.py:
 40 % of the frames wrong, at 300 px and anywhere in the image).
 
-Pure numpy. The servo (``sparedof.tasks.adaptive_servo``) holds the estimator's
-updates until :attr:`IdentificationScreen.ready`, replays the held frames with their
-verdicts, and screens the rest of the phase frame by frame.
+Pure numpy. The servo (``sparedof.tasks.adaptive_servo``) feeds its estimator as
+usual; from :attr:`IdentificationScreen.ready` on, once a verdict finds a point the
+estimator was fed wrong, it puts the estimator back to its state before the phase and
+replays the phase on the verdicts, which then judge the rest of it.
 """
 
 from __future__ import annotations

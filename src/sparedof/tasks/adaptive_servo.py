@@ -22,9 +22,10 @@ Real trackers lose points and report wrong ones (docs/notes/trackers.md):
   again (re-acquired);
 - while the estimator identifies its Jacobian from nothing (Ĵ(0) = 0: no prediction
   to test against), an :class:`~sparedof.estimation.identification.IdentificationScreen`
-  tests each frame against one robust fit of all the phase's frames instead; the
-  estimator's updates wait for its first verdicts (6 n + 8 frames) and the held frames
-  are then replayed with theirs.
+  also tests each frame against one robust fit of all the phase's frames (from
+  6 n + 8 frames on); once it finds a point the estimator was fed wrong, the estimator
+  is put back to its state before the phase and the phase replayed on its verdicts.
+  Where it agrees with the gate, nothing changes.
 
 Moving targets: the stack asks the task for the velocity K e; with feed-forward
 (default) the servo asks for K e + ẋ_d, with ẋ_d the target's own ``velocity(t)``
@@ -237,11 +238,16 @@ class AdaptiveVisualServo(Task):
         self.missing = np.zeros(self.points, dtype=int)  # observations with the point missing
         #: the identification phase's screen (None: no such phase, or no gate)
         self.identification_screen: IdentificationScreen | None = None
-        self._identifying = gate is not None and bool(getattr(self.estimator, "identifying", False))
-        if self._identifying:
-            self.identification_screen = IdentificationScreen(self.points, d, self.n)
-        # frames held until the screen's first verdicts: (x, present, q, t, designed part)
-        self._held_frames: list[tuple[np.ndarray, np.ndarray, np.ndarray, float, Any]] = []
+        self._identifying: bool | None = None  # decided at the first observation
+        # the phase's frames (x, present, q, t, designed part), what the estimator was fed
+        # of each (points trusted), and the estimator before the phase (for a replay)
+        self._phase_frames: list[tuple[np.ndarray, np.ndarray, np.ndarray, float, Any]] = []
+        self._phase_used: list[np.ndarray] = []
+        self._phase_start: Any = None
+        self._replayed = False  # the phase was replayed on the screen's verdicts
+        #: times the identification phase was replayed on the screen's verdicts (0 in a
+        #: run where the screen agreed with the gate: that run is the gate's alone)
+        self.identification_replays = 0
         self._reset_tracking()
 
     def _reset_tracking(self) -> None:
@@ -292,8 +298,15 @@ class AdaptiveVisualServo(Task):
         d = self.point_size
         present = valid if d == 1 else np.asarray(valid.reshape(self.points, d).all(axis=1))
         self.missing += ~present
+        if self._identifying is None:  # the estimator exists now (it may be built lazily)
+            self._identifying = self.outlier_gate is not None and bool(
+                getattr(self.estimator, "identifying", False)
+            )
+            if self._identifying:
+                self.identification_screen = IdentificationScreen(self.points, d, self.n)
         if self._identifying and not getattr(self.estimator, "identifying", False):
             self._identifying = False  # identified: the gate takes over
+            self._phase_frames, self._phase_used, self._phase_start = [], [], None
         if self._identifying:
             used = self._identify_frame(x, present, q, float(state.t))
         elif self._q_prev is None:
@@ -352,30 +365,56 @@ class AdaptiveVisualServo(Task):
     def _identify_frame(
         self, x: np.ndarray, present: np.ndarray, q: np.ndarray, t: float
     ) -> np.ndarray:
-        """The points to trust in a frame of the identification phase, by the phase's
-        screen (``sparedof.estimation.identification``); the estimator is fed as usual.
-        Until the screen's first verdicts nothing is learnt (Ĵ = 0: the servo commands
-        only the designed excitation); then the held frames are replayed with theirs."""
+        """The points to trust in a frame of the identification phase; feeds the estimator.
+
+        The gate judges as usual and the estimator learns as usual. From its first
+        verdicts on (``IdentificationScreen.ready``) the phase's screen refits every
+        frame; once it finds a point the estimator was fed wrong, the estimator is put
+        back to its state before the phase and the whole phase is replayed on the
+        screen's verdicts, which then judge the rest of the phase. While the screen
+        agrees with what was fed, nothing changes (a clean run is the gate's run)."""
         screen = self.identification_screen
         if screen is None:  # (only built with a gate)
             raise ConfigurationError(f"{self.name}: no identification screen")
-        excited = self._excited() if self._q_prev is not None else None
+        first = self._q_prev is None
+        if first:
+            self._phase_start = self.estimator.copy()
+            used, excited = present.copy(), None
+        else:
+            used, excited = self._screen(x, present, q), self._excited()
         screen.add(q, x, present)
-        if not screen.ready:
-            self._held_frames.append((x, present, q, t, excited))
-            return present.copy()
-        verdicts = screen.verdicts()
-        if self._held_frames:
-            self._reset_tracking()
-            # the held frames, then (below) this one: the screen's last row
-            for (xi, pi, qi, ti, ei), vi in zip(self._held_frames, verdicts[:-1], strict=True):
-                if self._q_prev is not None:
-                    self._learn_screened(xi, pi & vi, qi, ti, ei)
-                self._remember(xi, pi & vi, qi)
-            self._held_frames = []
-        used = present & verdicts[-1]
-        if self._q_prev is not None:
+        self._phase_frames.append((x, present, q, t, excited))
+        self._phase_used.append(used)
+        verdicts = screen.verdicts() if screen.ready else None
+        if verdicts is not None and (np.array(self._phase_used) & ~verdicts).any():
+            return self._replay_identification(verdicts)
+        if verdicts is not None and self._replayed:
+            used = present & verdicts[-1]
+            self._phase_used[-1] = used
             self._learn_screened(x, used, q, t, excited)
+        elif not first:
+            self._learn(x, used, q, t, excited)
+        return used
+
+    def _replay_identification(self, verdicts: np.ndarray) -> np.ndarray:
+        """Put the estimator back to its state before the phase (in place: whoever
+        holds it sees the same object) and feed it the phase again on ``verdicts``
+        ((F, P) bool, the screen's). Returns the last frame's points to trust (that
+        frame is learnt, not yet remembered: ``observe`` does that)."""
+        self.estimator.restore(self._phase_start)
+        self._n_events = len(self.estimator.detections)
+        self._reset_tracking()
+        self._replayed = True
+        self.identification_replays += 1
+        last = len(self._phase_frames) - 1
+        used = self._used
+        for f, (xf, pf, qf, tf, ef) in enumerate(self._phase_frames):
+            used = pf & verdicts[f]
+            self._phase_used[f] = used
+            if self._q_prev is not None:
+                self._learn_screened(xf, used, qf, tf, ef)
+            if f < last:
+                self._remember(xf, used, qf)
         return used
 
     def _learn_screened(
@@ -412,9 +451,9 @@ class AdaptiveVisualServo(Task):
         gap = self._since_all  # observations since the last one with every point trusted
         every = bool(used.all())
         held = self._held
-        # identifying, the plant is one affine map about one configuration: a pair over
-        # any gap is exact (complete frames are rare with many wrong points)
-        bridge: float = math.inf if self._identifying else self.bridge
+        # replayed, the identification's plant is one affine map about one configuration:
+        # a pair over any gap is exact (complete frames are rare with many wrong points)
+        bridge: float = math.inf if self._identifying and self._replayed else self.bridge
         if every and 1 <= gap <= bridge and self._all_x is not None:
             pair = (q - self._all_q, x - self._all_x)  # every point back: one pair
             kw = {"frames": gap + 1} if self._takes_frames else {}
@@ -522,7 +561,7 @@ class AdaptiveVisualServo(Task):
         at ``observe``; at another time, measured afresh, without screening)."""
         if self._t_obs is not None and state.t == self._t_obs:
             if self._excitation is not None:
-                return self._excitation.stack(self._jacobian_used(), self._e_ctrl, self.damping)[1]
+                return self._excitation.stack(self._jacobian_used(), self._e_ctrl)[1]
             return self._e_ctrl
         x, valid, x_d = self._measure(state)
         return readonly(np.where(valid, x_d - x, 0.0))
@@ -534,7 +573,7 @@ class AdaptiveVisualServo(Task):
         the designed excitation, its rows below."""
         J = self._jacobian_used()
         if self._excitation is not None and self._t_obs is not None and state.t == self._t_obs:
-            return self._excitation.stack(J, self._e_ctrl, self.damping)[0]
+            return self._excitation.stack(J, self._e_ctrl)[0]
         return J
 
     def _jacobian_used(self) -> np.ndarray:

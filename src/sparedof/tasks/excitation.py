@@ -14,19 +14,6 @@ highest frequency, which the task's error feedback cannot cancel and the evidenc
 fit resolves best (docs/notes/discovery.md). The rows are scaled by
 g = max(ROW_SCALE, σ₁ of the task's Jacobian), far above any damping.
 
-The designed velocity w = D u is added to the task's own command, not traded against
-it. Rows pin the velocity along them: where D leaves the null space of the task's Ĵ
-(the kept directions a window has not resolved yet) rows would stop the task from
-servoing there (measured: the Panda swap-in at 40 % outliers, whose sparse window
-kept all three task directions unresolved, tracked at 22–37 px instead of ~10). So
-only the part of D outside Ĵ's row space (singular values above the task's damping)
-becomes rows, with the error g Bᵀ w / K; the rest is fed forward through the task's
-own rows, e + Ĵ w / K. The level then commands Ĵ⁺ K e + w (up to the damping).
-This holds while nothing is latched. With a latch every requested direction stays a
-row, as before: the additive form there made the README's Panda stack release and
-re-detect its 2 directions three times in 20 s and end with none (the statement's
-budgets were measured with the pinned form; docs/notes/trackers.md).
-
 Directions inside what the task already spares (the estimator's latched redundancy,
 kept under excitation so the statement can be renewed) get no rows: the levels
 below act in that room and would cancel the signal. Their velocity,
@@ -56,11 +43,8 @@ class Excitation:
         self.n = n
         self._rng = np.random.default_rng(seed)
         self._signs = np.ones(n)
-        self._D = np.zeros((n, 0))
-        self._w = np.zeros(n)
-        self._scale, self._gain = ROW_SCALE, 1.0
-        self._additive = True
-        self._stacked: tuple[np.ndarray, ...] | None = None
+        self._rows = np.zeros((0, n))
+        self._err = np.zeros(0)
         self.velocity = np.zeros(n)
         self.spared_velocity = np.zeros(n)
         #: (n,) the joint displacement this step's velocity is designed to make, rad | m
@@ -85,51 +69,27 @@ class Excitation:
         # levels below would otherwise cancel the signal in the room they are given)
         N = getattr(estimator, "redundant_directions", None)
         inside = np.zeros(j, dtype=bool)
-        latched = N is not None and np.ndim(N) == 2 and bool(np.shape(N)[1])
-        if latched:
+        if N is not None and np.ndim(N) == 2 and np.shape(N)[1]:
             inside = np.linalg.norm(np.asarray(N).T @ D, axis=0) > 1.0 - 1e-6
         s1 = float(np.linalg.norm(J, 2)) if J.size else 0.0
         g = max(ROW_SCALE, s1)
         out = ~inside
-        self._scale, self._gain = g, gain
-        self._D = D[:, out]
-        self._w = D[:, out] @ u[out]
-        self._stacked = None
-        self._additive = not latched
+        self._rows = g * D[:, out].T
+        self._err = g * u[out] / gain
         self.velocity = D @ u
         self.spared_velocity = D[:, inside] @ u[inside]
         self.displacement = D @ step
 
     def _still(self) -> None:
         """No request: no rows and no designed motion this step."""
-        self._D = np.zeros((self.n, 0))
-        self._w = np.zeros(self.n)
-        self._stacked = None
+        self._rows = np.zeros((0, self.n))
+        self._err = np.zeros(0)
         self.velocity = np.zeros(self.n)
         self.spared_velocity = np.zeros(self.n)
         self.displacement = np.zeros(self.n)
 
-    def stack(
-        self, J: np.ndarray, e: np.ndarray, damping: float = 0.0
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(J, e) with this step's designed velocity: fed forward in e where J's row
-        space (singular values above ``damping``, task units per rad) covers it, rows
-        below for the rest (the module doc). The same arrays without a request."""
-        if self._D.shape[1] == 0:
+    def stack(self, J: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(J, e) with this step's excitation rows below (the same arrays without)."""
+        if self._rows.shape[0] == 0:
             return J, e
-        cached = self._stacked
-        if cached is not None and cached[0] is J and cached[1] is e:
-            return cached[2], cached[3]
-        if self._additive:
-            _, s, Vt = np.linalg.svd(J, full_matrices=False)
-            Vr = Vt[s > max(damping, 1e-12 * (s[0] if s.size else 0.0))].T
-            outside = self._D - Vr @ (Vr.T @ self._D)
-            Ub, sb, _ = np.linalg.svd(outside, full_matrices=False)
-            rows = self._scale * Ub[:, sb > 1e-6].T
-            fed = e + J @ self._w / self._gain
-        else:  # latched: every requested direction pinned (the module doc)
-            rows, fed = self._scale * self._D.T, e
-        Js = np.vstack([J, rows])
-        es = np.concatenate([fed, rows @ self._w / self._gain])
-        self._stacked = (J, e, Js, es)
-        return Js, es
+        return np.vstack([J, self._rows]), np.concatenate([e, self._err])
