@@ -174,8 +174,9 @@ def test_panda_identification_trusts_no_wrong_point_at_forty_percent(swap, seed:
 
 
 def test_a_clean_identification_is_the_gates_own(swap) -> None:
-    """Camera noise, no outliers: the screen judges the phase's last frames, agrees
-    with what the gate let in, and replays nothing (so the run is the gate's alone)."""
+    """The Panda at 0.3 px camera noise, no outliers: the screen judges the phase's last
+    frames, agrees with what the gate let in, and replays nothing (the run is the gate's
+    alone)."""
     trusted_wrong, end, replays = _identification(swap, 0, outliers=0.0, noise_px=0.3)
     assert end, "the identification did not end in 4 s"
     assert trusted_wrong and sum(trusted_wrong) == 0  # the screen judged frames

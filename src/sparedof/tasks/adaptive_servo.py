@@ -372,7 +372,7 @@ class AdaptiveVisualServo(Task):
         frame; once it finds a point the estimator was fed wrong, the estimator is put
         back to its state before the phase and the whole phase is replayed on the
         screen's verdicts, which then judge the rest of the phase. While the screen
-        agrees with what was fed, nothing changes (a clean run is the gate's run)."""
+        agrees with what was fed, nothing changes."""
         screen = self.identification_screen
         if screen is None:  # (only built with a gate)
             raise ConfigurationError(f"{self.name}: no identification screen")
