@@ -244,7 +244,6 @@ class AdaptiveVisualServo(Task):
         self._phase_frames: list[tuple[np.ndarray, np.ndarray, np.ndarray, float, Any]] = []
         self._phase_used: list[np.ndarray] = []
         self._phase_start: Any = None
-        self._replayed = False  # the phase was replayed on the screen's verdicts
         #: times the identification phase was replayed on the screen's verdicts (0 in a
         #: run where the screen agreed with the gate: that run is the gate's alone)
         self.identification_replays = 0
@@ -388,7 +387,7 @@ class AdaptiveVisualServo(Task):
         verdicts = screen.verdicts() if screen.ready else None
         if verdicts is not None and (np.array(self._phase_used) & ~verdicts).any():
             return self._replay_identification(verdicts)
-        if verdicts is not None and self._replayed:
+        if verdicts is not None and self.identification_replays:
             used = present & verdicts[-1]
             self._phase_used[-1] = used
             self._learn_screened(x, used, q, t, excited)
@@ -404,10 +403,9 @@ class AdaptiveVisualServo(Task):
         self.estimator.restore(self._phase_start)
         self._n_events = len(self.estimator.detections)
         self._reset_tracking()
-        self._replayed = True
         self.identification_replays += 1
         last = len(self._phase_frames) - 1
-        used = self._used
+        used = self._used  # (replaced by the loop: the phase has this frame at least)
         for f, (xf, pf, qf, tf, ef) in enumerate(self._phase_frames):
             used = pf & verdicts[f]
             self._phase_used[f] = used
@@ -453,7 +451,8 @@ class AdaptiveVisualServo(Task):
         held = self._held
         # replayed, the identification's plant is one affine map about one configuration:
         # a pair over any gap is exact (complete frames are rare with many wrong points)
-        bridge: float = math.inf if self._identifying and self._replayed else self.bridge
+        replayed = self._identifying and self.identification_replays > 0
+        bridge: float = math.inf if replayed else self.bridge
         if every and 1 <= gap <= bridge and self._all_x is not None:
             pair = (q - self._all_q, x - self._all_x)  # every point back: one pair
             kw = {"frames": gap + 1} if self._takes_frames else {}
