@@ -29,7 +29,10 @@ truth (``sparedof.sim.latch_watch``), never from the controller:
   angle between 5° and 10°). The issue's three classes put these under "none".
 
 Also: the time to detection (first check with the true count within 5°) and the
-RMS image error after the transient (px).
+RMS image error after the transient (px); and, from the controller's own evidence
+(``redundancy.status``, docs/summary.md), why the runs that were not right spared
+nothing (more) at the end, with the noise σ̂ its longest fit saw (px; noise-free,
+the model error a constant fit over the window cannot explain).
 """
 
 from __future__ import annotations
@@ -164,6 +167,8 @@ def _rows_of(label: str, rec: Mapping[str, Any]) -> list[dict[str, Any]]:
                 "right_at_s": red.get("first_right_s"),
                 "first_detection_s": red.get("first_detection_s"),
                 "rms_px": summary.get("rms_image_error_px"),
+                "why": (red.get("status") or {}).get("reason"),
+                "noise_hat_px": (red.get("status") or {}).get("evidence_noise_px"),
             }
         )
     return out
@@ -208,6 +213,23 @@ def per_robot_table(rows: Sequence[Mapping[str, Any]]) -> str:
             _median([r.get("worst_deg") for r in sel], 1),
             _median([r.get("rms_px") for r in sel]),
         ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def why_table(rows: Sequence[Mapping[str, Any]]) -> str:
+    """Markdown: per robot with a certified detector's status, the end reason of its
+    runs that were not right (count of each), and the median σ̂ per sensor (px)."""
+    sensors = [s for s, _, _ in SENSORS if any(r["sensor"] == s for r in rows)]
+    head = ["robot", "not right", "why, at the end (runs)", *(f"σ̂ {s}" for s in sensors)]
+    lines = ["| " + " | ".join(head) + " |", "|---|---:|---|" + "---:|" * len(sensors)]
+    for robot in dict.fromkeys(r["robot"] for r in rows if r.get("why")):
+        sel = [r for r in rows if r["robot"] == robot]
+        off = [r["why"] for r in sel if r["class"] != "right" and r.get("why")]
+        reasons = sorted(set(off), key=lambda w: (-off.count(w), w))
+        cells = [robot, str(len(off)), ", ".join(f"{w} {off.count(w)}" for w in reasons) or "-"]
+        for s in sensors:
+            cells.append(_median([r.get("noise_hat_px") for r in sel if r["sensor"] == s]))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -263,6 +285,12 @@ def main(argv: list[str] | None = None) -> None:
         + per_robot_table(rows)
         + "\n"
     )
+    if any(r.get("why") for r in rows):
+        text += (
+            "\nWhy nothing (more) was spared, from the controller's own evidence "
+            "(`redundancy.status` at the end of the runs that were not right; σ̂: the "
+            "noise its longest fit saw, median per sensor, px):\n\n" + why_table(rows) + "\n"
+        )
     print(text)
     notes = "Robots:" + (__doc__ or "").split("Robots:", 1)[-1]
     bench = Bench("discovery", "Discovery: right / wrong / none on robots nobody tuned for")

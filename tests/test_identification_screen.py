@@ -8,6 +8,7 @@ Jacobian (Pinocchio) and the fault injector's record of which points it replaced
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -128,10 +129,10 @@ def test_restore_takes_a_copys_state_in_place() -> None:
         est.restore(CertifiedEstimator(np.zeros((4, 5))))
 
 
-def _identification(swap, seed: int, **params) -> tuple[list[int], list[float], int]:
+def _identification(swap, seed: int, **params) -> tuple[list[int], list[float], int, Any]:
     """The Panda swap-in at 40 % outliers of 300 px (4 s): per screened frame of the
     identification, the wrong points the servo trusted; the relative error of Ĵ when
-    the identification ended; the servo's replays of the phase."""
+    the identification ended; the servo's replays of the phase; the servo."""
     from benchmarks.bench_faults import _servo
 
     params = {"outliers": 0.4, "outlier_px": 300.0, **params}
@@ -157,7 +158,7 @@ def _identification(swap, seed: int, **params) -> tuple[list[int], list[float], 
 
     servo.observe = watched
     run.execute(progress=False)
-    return trusted_wrong, end, servo.identification_replays
+    return trusted_wrong, end, servo.identification_replays, servo
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -165,19 +166,23 @@ def test_panda_identification_trusts_no_wrong_point_at_forty_percent(swap, seed:
     """The Panda swap-in with 40 % of its points 300 px off from the first frame: the
     identification phase trusts no wrong point, and its Ĵ ends within 20 % of the
     truth (before the screen: 37 wrong points in the first second, ‖Ĵ − J‖/‖J‖ = 7)."""
-    trusted_wrong, end, replays = _identification(swap, seed)
+    trusted_wrong, end, replays, servo = _identification(swap, seed)
     assert end, "the identification did not end in 4 s"
     assert replays >= 1  # the gate had let wrong points in
     assert len(trusted_wrong) >= 20  # frames judged by the screen
     assert sum(trusted_wrong) == 0
     assert end[0] < 0.2
+    # each frame counts once in "rejected": close to the fault injector's own count of
+    # wrong points (200 frames; the gate and the screen added: 44-61 more a point)
+    rejected, injected = servo.metrics()["rejected"], servo.sensor.outlier_count
+    assert np.all(np.abs(rejected - injected) <= 10), (rejected, injected)
 
 
 def test_a_clean_identification_is_the_gates_own(swap) -> None:
     """The Panda at 0.3 px camera noise, no outliers: the screen judges the phase's last
     frames, agrees with what the gate let in, and replays nothing (the run is the gate's
     alone)."""
-    trusted_wrong, end, replays = _identification(swap, 0, outliers=0.0, noise_px=0.3)
+    trusted_wrong, end, replays, _ = _identification(swap, 0, outliers=0.0, noise_px=0.3)
     assert end, "the identification did not end in 4 s"
     assert trusted_wrong and sum(trusted_wrong) == 0  # the screen judged frames
     assert replays == 0

@@ -117,3 +117,5 @@ def test_summary_of_a_run_without_detection_and_json() -> None:
     row = next(line for line in lines if line.startswith("redundancy found"))
     assert "none" in row and "3.00" in row
     assert any(line.startswith("null-space angle") and "2.00" in line for line in lines)
+    assert s1["redundancy"]["status"] is None  # no certified detector's status logged
+    assert not any(line.startswith("detector status") for line in lines)

@@ -27,3 +27,25 @@ def _summary(count: int, truth: int, worst: float | None, over: bool = False) ->
 )
 def test_classes(summary: dict, expected: str) -> None:
     assert classify(summary) == expected
+
+
+def test_why_table_counts_the_end_reasons_of_the_runs_not_right() -> None:
+    """The reasons of the runs that were not right, most frequent first, and the median
+    σ̂ per sensor over all runs; robots without a certified status (the paper's gap
+    detector) are left out."""
+    from benchmarks.bench_discovery import why_table
+
+    def row(robot: str, cls: str, why: str | None, noise: float | None, sensor: str = "0"):
+        return {"robot": robot, "sensor": sensor, "class": cls, "why": why, "noise_hat_px": noise}
+
+    rows = [
+        row("arm", "none", "insufficient excitation", 1.0),
+        row("arm", "partial", "insufficient excitation", 3.0),
+        row("arm", "none", "no evidence yet", 0.0),
+        row("arm", "right", "latched", 0.5, sensor="0.1 px"),
+        row("paper", "none", None, None),
+    ]
+    lines = why_table(rows).splitlines()
+    assert lines[0] == "| robot | not right | why, at the end (runs) | σ̂ 0 | σ̂ 0.1 px |"
+    assert lines[2] == "| arm | 3 | insufficient excitation 2, no evidence yet 1 | 1.00 | 0.50 |"
+    assert len(lines) == 3  # no row for the paper's gap detector

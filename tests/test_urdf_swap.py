@@ -133,3 +133,26 @@ def test_command_line_json(tmp_path: Path) -> None:
     )
     assert bad.returncode == 2
     assert "unknown frame 'nope'" in bad.stderr and "'tool'" in bad.stderr
+
+
+def test_the_summary_says_why_nothing_more_is_spared(swap) -> None:
+    """A run that finds nothing says why: the certified detector's status at the end (the
+    same as the live estimator's), the share of steps per reason, and σ̂ (px)."""
+    from sparedof.estimation import STATUS_REASONS
+    from sparedof.report import format_table
+
+    params = {"urdf": str(ROOT / "robots/chains/chain28.urdf"), "tool_frame": "tool"}
+    (run,) = swap.build({**params, "noise_px": 0.1, "duration": 4.0}).runs
+    log = run.execute(progress=False)
+    summary = summarize_run(log)
+    status = summary["redundancy"]["status"]
+    (servo,) = [t for t in run.simulation.stack.tasks if t.name == "servo"]
+    live = servo.estimator.status
+    assert summary["redundancy"]["count"] == 0  # 25 directions are not certified in 4 s
+    assert status["reason"] == live["reason"] and status["reason"] != "latched"
+    assert status["evidence_noise_px"] == pytest.approx(float(live["noise"] or 0.0))
+    assert set(status["share"]) <= set(STATUS_REASONS) and "no evidence yet" in status["share"]
+    assert sum(status["share"].values()) == pytest.approx(1.0)
+    row = next(r for r in format_table({"c": summary}).splitlines() if r.startswith("detector"))
+    assert row.split()[-1] == status["reason"].split()[-1]
+    json.dumps(summary, allow_nan=False)

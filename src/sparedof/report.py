@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from sparedof.estimation.certified import STATUS_REASONS
 from sparedof.log import Log
 from sparedof.subspace import largest_angle_deg
 
@@ -130,9 +131,27 @@ def _task_summary(log: Log, name: str, after_s: float) -> dict[str, Any]:
         }
         for key in _WATCHED:  # the truth's checks while latched (sparedof.sim.latch_watch)
             out["redundancy"][key] = (final or {}).get(key)
+        out["redundancy"]["status"] = _detector_status(data, len(log))
     if "stuck" in data and len(log):
         out["held_joints"] = _held_intervals(log, np.asarray(data["stuck"], dtype=float))
     return out
+
+
+def _detector_status(data: Mapping[str, Any], rows: int) -> dict[str, Any] | None:
+    """Why a certified detector spared nothing (more), from its logged status
+    (``AdaptiveVisualServo.metrics``): ``reason`` at the last step, ``share`` (of the
+    logged steps, per reason that occurred) and ``evidence_noise_px`` (σ̂ at the end);
+    None for a task without that status (e.g. the paper's gap detector)."""
+    if "detection_reason" not in data or not rows:
+        return None
+    codes = np.asarray(data["detection_reason"], dtype=float).reshape(rows).astype(int)
+    counts = np.bincount(codes, minlength=len(STATUS_REASONS))
+    noise = np.asarray(data["evidence_noise"], dtype=float).reshape(rows)
+    return {
+        "reason": STATUS_REASONS[codes[-1]],
+        "share": {STATUS_REASONS[i]: float(c) / rows for i, c in enumerate(counts) if c},
+        "evidence_noise_px": float(noise[-1]),
+    }
 
 
 def _held_intervals(log: Log, stuck: np.ndarray) -> list[dict[str, Any]]:
@@ -234,6 +253,9 @@ def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
     rows.append(("redundancy found at (s)", []))
     rows.append(("redundant directions (true)", []))
     rows.append(("null-space angle to truth (deg)", []))
+    statuses = [((summary[r].get("redundancy") or {}).get("status") or {}) for r in runs]
+    if any(statuses):
+        rows.append(("detector status at the end", []))
     goal_keys: list[str] = []
     for r in runs:
         for k in summary[r]:
@@ -259,6 +281,8 @@ def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
             else "n/a",
             _fmt(red.get("null_angle_deg"), 2) if red else "n/a",
         ]
+        if any(statuses):
+            vals.append(str((red.get("status") or {}).get("reason", "-")) if red else "n/a")
         for base in goal_keys:
             target = s.get(f"{base}_target")
             vals.append(

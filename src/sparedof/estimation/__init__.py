@@ -12,7 +12,7 @@ This package imports only numpy and sparedof's ground floor (errors, checks,
 kernels).
 """
 
-from sparedof.estimation.certified import CertifiedEstimator
+from sparedof.estimation.certified import STATUS_REASONS, CertifiedEstimator
 from sparedof.estimation.detectors import (
     DetectionEvent,
     Detector,
@@ -27,6 +27,7 @@ from sparedof.estimation.snapshot import EstimateSnapshot
 from sparedof.estimation.ud import ud_compose, ud_factor
 
 __all__ = [
+    "STATUS_REASONS",
     "CertifiedEstimator",
     "DetectionEvent",
     "Detector",

@@ -50,6 +50,7 @@ from sparedof.estimation.covariance import CovarianceKind
 from sparedof.estimation.detectors import STALE_ALONG_RAD, STALE_RAD, DetectionEvent
 from sparedof.estimation.estimator import NOISE_SLOPE, JacobianEstimator
 from sparedof.estimation.evidence import (
+    REASONS,
     Verdict,
     WindowFit,
     certify,
@@ -57,6 +58,12 @@ from sparedof.estimation.evidence import (
     null_bound_constant,
 )
 from sparedof.estimation.noncentral import norm_upper_bound
+
+#: Every value of ``CertifiedEstimator.status["reason"]``, in a fixed order (a run log
+#: records the index: ``AdaptiveVisualServo.metrics()["detection_reason"]``):
+#: "no evidence yet" (no fit so far), "latched" (every direction beyond the latched ones
+#: is known to move the task), then the verdicts of evidence.REASONS.
+STATUS_REASONS: tuple[str, ...] = ("no evidence yet", "latched", *REASONS)
 
 #: Default resolution: a direction is spared only if it is shown to move the task by
 #: less than this fraction of σ₁ (a real direction at 0.02 σ₁ or more is kept).

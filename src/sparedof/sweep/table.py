@@ -40,6 +40,8 @@ def _summary_fields(run_summary: Mapping[str, Any]) -> dict[str, Any]:
             for sub, v in value.items():
                 if _scalar(v):
                     out[f"{key}.{sub}"] = v
+                elif isinstance(v, Mapping):  # e.g. redundancy.status: its scalars
+                    out.update({f"{key}.{sub}.{k}": w for k, w in v.items() if _scalar(w)})
         elif key in _NESTED and value is None:
             out[f"{key}.count"] = None
         elif _scalar(value):

@@ -44,6 +44,7 @@ import numpy as np
 
 from sparedof.checks import as_vector, readonly
 from sparedof.errors import ConfigurationError, ShapeError
+from sparedof.estimation.certified import STATUS_REASONS
 from sparedof.estimation.identification import IdentificationScreen
 from sparedof.estimation.robust import OutlierGate
 from sparedof.log import Detection
@@ -236,6 +237,9 @@ class AdaptiveVisualServo(Task):
         self.outlier_gate: OutlierGate | None = gate
         self.min_points = int(min_points)
         self.missing = np.zeros(self.points, dtype=int)  # observations with the point missing
+        # observations with the point present but not trusted, the identification
+        # phase's not yet in (they count by the screen's last verdicts: _rejected)
+        self._distrusted = np.zeros(self.points, dtype=int)
         #: the identification phase's screen (None: no such phase, or no gate)
         self.identification_screen: IdentificationScreen | None = None
         self._identifying: bool | None = None  # decided at the first observation
@@ -305,6 +309,7 @@ class AdaptiveVisualServo(Task):
                 self.identification_screen = IdentificationScreen(self.points, d, self.n)
         if self._identifying and not getattr(self.estimator, "identifying", False):
             self._identifying = False  # identified: the gate takes over
+            self._distrusted += self._phase_distrusted()
             self._phase_frames, self._phase_used, self._phase_start = [], [], None
         if self._identifying:
             used = self._identify_frame(x, present, q, float(state.t))
@@ -313,6 +318,8 @@ class AdaptiveVisualServo(Task):
         else:
             used = self._screen(x, present, q)
             self._learn(x, used, q, float(state.t), self._excited())
+        if not self._identifying:
+            self._distrusted += present & ~used
         self._remember(x, used, q)
         self._x_d_prev, self._t_prev = self._x_d if self.step else None, self._t_obs
         if self._t_obs is not None:
@@ -616,20 +623,28 @@ class AdaptiveVisualServo(Task):
         return v if v.any() else None
 
     def _rejected(self) -> np.ndarray:
-        """(P,) frames each point was not trusted in for a residual: the gate's and the
-        identification screen's."""
-        out = np.zeros(self.points, dtype=int)
-        if self.outlier_gate is not None:
-            out += self.outlier_gate.rejected
-        if self.identification_screen is not None:
-            out += self.identification_screen.rejected
-        return out
+        """(P,) frames each point was present in but not trusted: each frame once, the
+        identification phase's by what the estimator was last fed of them (after a
+        replay, the screen's verdicts; the gate's otherwise)."""
+        return self._distrusted + self._phase_distrusted()
+
+    def _phase_distrusted(self) -> np.ndarray:
+        """(P,) frames of the identification phase so far with the point present but
+        not fed to the estimator."""
+        if not self._phase_used:
+            return np.zeros(self.points, dtype=int)
+        present = np.array([f[1] for f in self._phase_frames])
+        return np.asarray((present & ~np.array(self._phase_used)).sum(axis=0), dtype=int)
 
     def metrics(self) -> dict[str, Any]:
         """x, x_d, error (px; NaN on rows not trusted), sigma (singular values of Ĵ),
         d (UD pivots), rank, and the tracking health: ``used`` (P,) 1 for a trusted
         point, ``idle`` (1: too few points to act), ``rejected`` (P,) frames each point
-        was rejected as an outlier so far, ``missing`` (P,) frames it was missing."""
+        was present in but not trusted so far (each frame once), ``missing`` (P,)
+        frames it was missing;
+        with a certified estimator, why nothing (more) is spared:
+        ``detection_reason`` (its index in ``sparedof.estimation.STATUS_REASONS``) and
+        ``evidence_noise`` (σ̂ of its longest fit, px; 0 before the first fit)."""
         est = self.estimator
         sigma = getattr(est, "singular_values", None)
         if sigma is None:
@@ -646,6 +661,10 @@ class AdaptiveVisualServo(Task):
             "rejected": self._rejected().astype(float),
             "missing": self.missing.astype(float),
         }
+        status = getattr(est, "status", None)
+        if isinstance(status, dict):  # the certified estimator's (CertifiedEstimator.status)
+            out["detection_reason"] = float(STATUS_REASONS.index(status["reason"]))
+            out["evidence_noise"] = float(status.get("noise") or 0.0)
         # a "plain" estimator has no UD pivots (its .d raises rather than being None)
         d = getattr(est, "d", None) if getattr(est, "covariance", "ud") == "ud" else None
         if d is not None:
