@@ -40,6 +40,7 @@ run). The controller never reads the truth; the simulator measures it for the re
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -323,8 +324,12 @@ def build(params: dict[str, Any]) -> Scenario:
     return Scenario(runs=[run], name="urdf_swap")
 
 
-def figures(logs: dict[str, Any], out: Path) -> list[Path]:
-    """Prints, per run, the directions found against the true count (Pinocchio, report only)."""
+def figures(logs: dict[str, Any], out: Path, formats: Sequence[str] = ("png",)) -> list[Path]:
+    """evidence.png (what the certified detector's evidence said over the run:
+    ``sparedof.plots.evidence``); prints, per run, the directions found against the true
+    count (Pinocchio, report only)."""
+    from sparedof.plots.evidence import evidence_figure
+
     for name, log in logs.items():
         n = log.q.shape[1]
         final = (log.meta.get("final") or {}).get(SERVO, {})
@@ -333,4 +338,4 @@ def figures(logs: dict[str, Any], out: Path) -> list[Path]:
         t = np.asarray(final.get("true_null_space", []), dtype=float)
         truth = t.reshape(n, -1).shape[1] if t.size else 0
         print(f"{name}: {count} redundant directions found, true {truth}")
-    return []
+    return evidence_figure(logs, out / "evidence.png", formats=formats, task=SERVO)

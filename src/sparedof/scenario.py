@@ -16,7 +16,8 @@ A scenario file is a plain Python module that defines
 - ``build(params: dict) -> Scenario``: the simulations to run, built from the
   resolved parameters (every declared name present, typed);
 - optionally ``figures(logs: dict[str, Log], out: Path) -> list[Path]``: extra
-  figures, written when the runner is given an output folder;
+  figures, written when the runner is given an output folder (with a ``formats``
+  keyword, it is given ``--format``'s list);
 - optionally ``report(log: Log) -> dict``: scenario-specific summary fields of one run
   (JSON-serialisable), stored as ``summary[run]["report"]``, and
   ``format_report(run_name, report) -> str``, printed after the table.

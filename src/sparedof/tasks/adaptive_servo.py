@@ -643,8 +643,10 @@ class AdaptiveVisualServo(Task):
         was present in but not trusted so far (each frame once), ``missing`` (P,)
         frames it was missing;
         with a certified estimator, why nothing (more) is spared:
-        ``detection_reason`` (its index in ``sparedof.estimation.STATUS_REASONS``) and
-        ``evidence_noise`` (σ̂ of its longest fit, px; 0 before the first fit)."""
+        ``detection_reason`` (its index in ``sparedof.estimation.STATUS_REASONS``),
+        ``evidence_noise`` (σ̂ of its longest fit, px; 0 before the first fit), and the
+        next candidate's ``evidence_upper`` bound of ‖J N‖ and the ``evidence_threshold``
+        it must stay under (px/rad; NaN when there is no candidate)."""
         est = self.estimator
         sigma = getattr(est, "singular_values", None)
         if sigma is None:
@@ -665,6 +667,9 @@ class AdaptiveVisualServo(Task):
         if isinstance(status, dict):  # the certified estimator's (CertifiedEstimator.status)
             out["detection_reason"] = float(STATUS_REASONS.index(status["reason"]))
             out["evidence_noise"] = float(status.get("noise") or 0.0)
+            for key in ("upper", "threshold"):
+                value = status.get(key)
+                out[f"evidence_{key}"] = math.nan if value is None else float(value)
         # a "plain" estimator has no UD pivots (its .d raises rather than being None)
         d = getattr(est, "d", None) if getattr(est, "covariance", "ud") == "ud" else None
         if d is not None:
