@@ -318,9 +318,9 @@ class AdaptiveVisualServo(Task):
         else:
             used = self._screen(x, present, q)
             self._learn(x, used, q, float(state.t), self._excited())
-        if not self._identifying:
-            self._distrusted += present & ~used
         self._remember(x, used, q)
+        if not (self._identifying or self._all_used):  # (the usual frame: nothing to count)
+            self._distrusted += present & ~used
         self._x_d_prev, self._t_prev = self._x_d if self.step else None, self._t_obs
         if self._t_obs is not None:
             self._dt = float(state.t) - self._t_obs
