@@ -154,5 +154,5 @@ def test_the_summary_says_why_nothing_more_is_spared(swap) -> None:
     assert set(status["share"]) <= set(STATUS_REASONS) and "no evidence yet" in status["share"]
     assert sum(status["share"].values()) == pytest.approx(1.0)
     row = next(r for r in format_table({"c": summary}).splitlines() if r.startswith("detector"))
-    assert row.split()[-1] == status["reason"].split()[-1]
+    assert row.endswith(f"{status['reason']} (σ̂ {status['evidence_noise_px']:.2f} px)")
     json.dumps(summary, allow_nan=False)

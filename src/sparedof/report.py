@@ -243,6 +243,13 @@ def _times(values: Sequence[float]) -> str:
     return shown + (f" (+{len(values) - 3})" if len(values) > 3 else "")
 
 
+def _status_cell(status: Mapping[str, Any] | None) -> str:
+    """ "reason (σ̂ x.xx px)" of a certified detector's status at the end; "-" without."""
+    if not status:
+        return "-"
+    return f"{status['reason']} (σ̂ {status['evidence_noise_px']:.2f} px)"
+
+
 def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
     """The compact table printed by ``sparedof paper`` and ``sparedof run``: one column a run."""
     runs = list(summary)
@@ -282,7 +289,7 @@ def format_table(summary: Mapping[str, Mapping[str, Any]]) -> str:
             _fmt(red.get("null_angle_deg"), 2) if red else "n/a",
         ]
         if any(statuses):
-            vals.append(str((red.get("status") or {}).get("reason", "-")) if red else "n/a")
+            vals.append(_status_cell(red.get("status")) if red else "n/a")
         for base in goal_keys:
             target = s.get(f"{base}_target")
             vals.append(
