@@ -199,7 +199,10 @@ def build(params: dict[str, Any]) -> Scenario:
 
 
 def figures(logs: dict[str, Any], out: Path, formats: Sequence[str] = ("png",)) -> list[Path]:
-    """fig2, fig3 and detection, once per format (the paper's figures, the detector's view)."""
+    """fig2, fig3 and detection, once per format (the paper's figures, the detector's view);
+    with ``detector=certified``, evidence too (``sparedof.plots.evidence``)."""
+    from sparedof.plots.evidence import evidence_figure
     from sparedof.plots.paper import paper_figures
 
-    return paper_figures(logs, out, formats=formats)
+    written = paper_figures(logs, out, formats=formats)
+    return written + evidence_figure(logs, out / "evidence.png", formats=formats)

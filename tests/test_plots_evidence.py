@@ -59,3 +59,11 @@ def test_no_evidence_no_figure_and_unknown_tasks_are_named(tmp_path: Path) -> No
     assert not list(tmp_path.iterdir())
     with pytest.raises(NameNotFound, match="servo"):
         evidence_series(log, "no_such_task")
+
+
+def test_the_paper_scenario_adds_it_with_the_certified_detector(tmp_path: Path) -> None:
+    paper = load_scenario(ROOT / "tasks" / "paper_4dof.py")
+    (run,) = paper.build({"case": "2", "detector": "certified", "duration": 3.0}).runs
+    log = run.execute(progress=False)
+    written = paper.figures({"case2": log}, tmp_path)
+    assert [p.name for p in written] == ["fig2.png", "fig3.png", "detection.png", "evidence.png"]

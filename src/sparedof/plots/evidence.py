@@ -130,6 +130,8 @@ def evidence_figure(
     runs = {name: s for name, log in logs.items() if (s := evidence_series(log, task))}
     if not runs:
         return []
+    from matplotlib.ticker import MaxNLocator
+
     cols = len(runs)
     with style.context():
         fig, axes = style.figure(
@@ -142,6 +144,7 @@ def evidence_figure(
             bound, count, reason, noise = axes[:, c]
             _bound_panel(bound, s)
             count.step(s.t, s.count, where="post", color="k", linewidth=1.0)
+            count.yaxis.set_major_locator(MaxNLocator(integer=True))
             _reason_panel(reason, s)
             noise.plot(s.t, s.noise, color="C4", linewidth=0.9)
             label = str((log.meta.get("report") or {}).get("label") or name)
