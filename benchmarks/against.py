@@ -25,12 +25,13 @@ import subprocess
 import sys
 import tarfile
 import tempfile
-import time
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import numpy as np
+
+from benchmarks.stepping import HandStepped
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = "tasks/urdf_swap.py"
@@ -58,36 +59,17 @@ def extract(rev: str, dest: Path) -> Path:
     return dest / SCENARIO
 
 
-class Lockstep:
-    """One tree's scenario, stepped by hand as the simulator would (no plant noise)."""
-
-    def __init__(self, package: str, scenario: Path, params: dict[str, str]) -> None:
-        scen: ModuleType = importlib.import_module(f"{package}.scenario")
-        state: Any = importlib.import_module(f"{package}.tasks").State
-        (run,) = scen.load_scenario(scenario).build(params).runs
-        sim = run.simulation
-        self.stack, self.dt, self.v_max, self.State = sim.stack, sim.dt, sim.robot.v_max, state
-        self.on = {e.task: e.t for e in sim.events}
-        self.start = max(self.on.values()) if self.on else 0.0
-        self.q = np.array(sim.q0, dtype=float)
-        self.k = 0
-
-    def step(self) -> float:
-        """One control step; returns the time ``stack.solve`` took, s."""
-        t = self.k * self.dt
-        for task in self.stack.tasks:
-            if task.name in self.on and t >= self.on[task.name] - 1e-9:
-                task.set_active(True)  # a task the scenario switches on at that time
-        state = self.State(t, self.q)
-        t0 = time.perf_counter()
-        v = self.stack.solve(state, self.dt)
-        elapsed = time.perf_counter() - t0
-        self.q = self.q + self.dt * np.clip(v, -self.v_max, self.v_max)
-        self.k += 1
-        return elapsed
+def hand_stepped(package: str, scenario: Path, params: dict[str, str]) -> HandStepped:
+    """The scenario built by ``package`` (``sparedof`` or the renamed copy), stepped by hand."""
+    scen: ModuleType = importlib.import_module(f"{package}.scenario")
+    state: Any = importlib.import_module(f"{package}.tasks").State
+    (run,) = scen.load_scenario(scenario).build(params).runs
+    return HandStepped(run.simulation, state)
 
 
-def one_round(old: Lockstep, new: Lockstep, duration: float, ident: int, settle: float) -> dict:
+def one_round(
+    old: HandStepped, new: HandStepped, duration: float, ident: int, settle: float
+) -> dict:
     """Step both to ``duration`` s after the servo starts; the round's figures."""
     steps = int((old.start + duration) / old.dt)
     times = np.zeros((2, steps))
@@ -139,8 +121,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         sys.path.insert(0, tmp)
         try:
             for r in range(args.rounds):
-                old = Lockstep(RENAMED, scenario, params)
-                new = Lockstep("sparedof", ROOT / SCENARIO, params)
+                old = hand_stepped(RENAMED, scenario, params)
+                new = hand_stepped("sparedof", ROOT / SCENARIO, params)
                 res = one_round(old, new, args.duration, args.ident_steps, args.settle)
                 rounds.append(res)
                 cells = ", ".join(f"{k} {v[2]:.3f}" for k, v in res.items() if k != "same")

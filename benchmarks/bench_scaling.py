@@ -41,6 +41,7 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.harness import Bench, measure  # noqa: E402
+from benchmarks.stepping import HandStepped  # noqa: E402
 from sparedof.resolve import Stack  # noqa: E402
 from sparedof.scenario import load_scenario  # noqa: E402
 from sparedof.tasks import State  # noqa: E402
@@ -62,40 +63,28 @@ def _loop(stack: Any, robot: Any, box: dict[str, Any], dt: float) -> Callable[[]
     return step
 
 
-def _warm_stack(n: int, solver: str) -> tuple[Any, Callable[[], object]]:
-    """The swap-in stack on chain<n>, run past its detection; returns (stack, step)."""
+def _warm_stack(n: int, solver: str) -> Any:
+    """The swap-in stack on chain<n>, run past its detection (its warm state in
+    ``stack.box``)."""
     swap = load_scenario(ROOT / "tasks" / "urdf_swap.py")
     params = {"urdf": str(ROOT / f"robots/chains/chain{n}.urdf"), "tool_frame": "tool"}
     (run,) = swap.build({**params, "solver": solver}).runs
-    sim = run.simulation
-    stack, dt, robot = sim.stack, sim.dt, sim.robot
-    box: dict[str, Any] = {"q": sim.q0.copy(), "k": 0}
-    on = {e.task: e.t for e in sim.events}
-
-    def step() -> object:
-        k = box["k"]
-        t = k * dt
-        for task in stack.tasks:  # the scenario's TaskSwitch events, applied by hand
-            if task.name in on and t >= on[task.name] - 1e-9 and hasattr(task, "set_active"):
-                task.set_active(True)
-        v = stack.solve(State(t, box["q"]), dt)
-        box["q"] = box["q"] + dt * np.clip(v, -robot.v_max, robot.v_max)
-        box["k"] = k + 1
-        return v
-
+    loop = HandStepped(run.simulation, State)
+    stack = loop.stack
     servo = stack.task("servo")
-    warm = int((max(on.values()) + 3.0) / dt)
+    warm = int((loop.start + 3.0) / loop.dt)
     for _ in range(warm):
-        step()
+        loop.step()
     k = servo.estimator.redundant_directions.shape[1]
     print(f"chain{n} {solver}: {k} redundant directions latched after {warm} warm-up steps")
-    stack.box = box  # type: ignore[attr-defined]  # the warm state, for the timed stacks
-    return stack, step
+    # the warm state, for the timed stacks
+    stack.box = {"q": loop.q.copy(), "k": loop.k}  # type: ignore[attr-defined]
+    return stack
 
 
 def _steady(n: int, solver: str) -> dict[str, Callable[[], object]]:
     """Closed-loop steps of the two timed stacks, built on the warmed-up tasks."""
-    stack, _ = _warm_stack(n, solver)
+    stack = _warm_stack(n, solver)
     servo = stack.task("servo").inner
     posture = stack.task("posture").inner
     robot = servo.sensor.features.robot
