@@ -85,8 +85,9 @@ def _warm_stack(n: int, solver: str) -> Any:
 def _steady(n: int, solver: str) -> dict[str, Callable[[], object]]:
     """Closed-loop steps of the two timed stacks, built on the warmed-up tasks."""
     stack = _warm_stack(n, solver)
-    servo = stack.task("servo").inner
-    posture = stack.task("posture").inner
+    # the levels themselves, unwrapped where the scenario made them switchable
+    servo = getattr(stack.task("servo"), "inner", stack.task("servo"))
+    posture = getattr(stack.task("posture"), "inner", stack.task("posture"))
     robot = servo.sensor.features.robot
     dt = 0.02
     out = {}
