@@ -39,6 +39,7 @@ import numpy as np
 
 from sparedof.estimation.certified import STATUS_REASONS
 from sparedof.log import Log
+from sparedof.plots.evidence import evidence_series
 from sparedof.subspace import largest_angle_deg
 
 __all__ = [
@@ -131,26 +132,26 @@ def _task_summary(log: Log, name: str, after_s: float) -> dict[str, Any]:
         }
         for key in _WATCHED:  # the truth's checks while latched (sparedof.sim.latch_watch)
             out["redundancy"][key] = (final or {}).get(key)
-        out["redundancy"]["status"] = _detector_status(data, len(log))
+        out["redundancy"]["status"] = _detector_status(log, name)
     if "stuck" in data and len(log):
         out["held_joints"] = _held_intervals(log, np.asarray(data["stuck"], dtype=float))
     return out
 
 
-def _detector_status(data: Mapping[str, Any], rows: int) -> dict[str, Any] | None:
-    """Why a certified detector spared nothing (more), from its logged status
-    (``AdaptiveVisualServo.metrics``): ``reason`` at the last step, ``share`` (of the
-    logged steps, per reason that occurred) and ``evidence_noise_px`` (σ̂ at the end);
-    None for a task without that status (e.g. the paper's gap detector)."""
-    if "detection_reason" not in data or not rows:
+def _detector_status(log: Log, task: str) -> dict[str, Any] | None:
+    """Why a certified detector spared nothing (more), from its logged evidence
+    (``sparedof.plots.evidence.evidence_series``): ``reason`` at the last step, ``share``
+    (of the logged steps, per reason that occurred) and ``evidence_noise_px`` (σ̂ at the
+    end); None for a task without it (e.g. the paper's gap detector)."""
+    series = evidence_series(log, task)
+    if series is None:
         return None
-    codes = np.asarray(data["detection_reason"], dtype=float).reshape(rows).astype(int)
-    counts = np.bincount(codes, minlength=len(STATUS_REASONS))
-    noise = np.asarray(data["evidence_noise"], dtype=float).reshape(rows)
+    counts = np.bincount(series.reason, minlength=len(STATUS_REASONS))
+    rows = series.reason.size
     return {
-        "reason": STATUS_REASONS[codes[-1]],
+        "reason": STATUS_REASONS[series.reason[-1]],
         "share": {STATUS_REASONS[i]: float(c) / rows for i, c in enumerate(counts) if c},
-        "evidence_noise_px": float(noise[-1]),
+        "evidence_noise_px": float(series.noise[-1]),
     }
 
 
