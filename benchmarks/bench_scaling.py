@@ -3,24 +3,30 @@
     python -m benchmarks.bench_scaling            # from the repo root
 
 The stack is the URDF swap-in's (``tasks/urdf_swap.py``) on the generated chains
-``robots/chains/chain{7,14,28,56}.urdf``: the probe level (finished, so it takes no
-room), an AdaptiveVisualServo on the tool point (4 features seen by two cameras,
-4×n UD estimator with the gap detector), a Posture on all n joints in the detected
-null space, and JointLimits (hard bounds in both: saturation in the null space in
-pinv, bounds on every level in qp; pinv also adds the soft avoidance task).
+``robots/chains/chain{7,14,28,56}.urdf``, with the library's defaults: an
+AdaptiveVisualServo on the tool point (4 features seen by two cameras, no J0: the
+certified estimator, ``sparedof.estimation.CertifiedEstimator``), a Posture on all n
+joints in the spared null space, and JointLimits (hard bounds in both: saturation in
+the null space in pinv, bounds on every level in qp; pinv also adds the soft
+avoidance task).
 
 A step is everything a controller does per sample, timed in closed loop
 (q ← q + dt·v): the servo measures its features (the simulated camera: Pinocchio
-forward kinematics and a projection), updates its estimator (and, every 5th step,
-runs the detector's SVD), then the stack resolves. Before timing, each chain runs
-through its probe and until its redundancy is detected, so the steps timed are those
-of steady operation (n − 3 directions latched, the posture acting).
+forward kinematics and a projection), updates its estimator (the control estimate
+every step; every 5th step, the check: the nested window fits, their SVDs and the
+designed excitation's plan), then the stack resolves. The time reported is the mean
+step over one check cycle of 5 steps (a single step is bimodal: timed one at a time, the
+figures were not monotone in n). Before timing, each chain runs
+through its identification phase and 2 s more, so the steps timed are those of the
+operation the defaults reach. That is not the same state on every chain: chain7
+latches its redundancy, the longer chains under the defaults latch nothing
+(docs/notes/discovery.md: their window's misfit is J's own change), so their servo
+still excites every trailing direction and the posture acts in no spared space. The
+number latched is printed, and is in each row's note.
 
 Two stacks are timed on the same warmed-up tasks: **servo + posture + limits** (the
-swap-in stack in steady state) and **servo + limits** (the adaptive step alone). The
-probe level is left out of the timed stacks: once finished it commands nothing, but
-``Stack`` replaces the identity by a rotated full basis after a rank-0 level, which
-makes every level below pay for a dense Z (reported to the stack's owner).
+swap-in stack without its last level, the posture's dither, ``Probe``) and **servo +
+limits** (the adaptive step alone).
 
 BLAS runs single-threaded (``OPENBLAS_NUM_THREADS=1``, set before numpy loads): on
 this 2-core machine a threaded 56×56 eigh takes ~5 ms under load against ~0.3 ms on
@@ -50,17 +56,21 @@ ROOT = Path(__file__).resolve().parents[1]
 SIZES = (7, 14, 28, 56)
 
 
-def _loop(stack: Any, robot: Any, box: dict[str, Any], dt: float) -> Callable[[], object]:
-    """One closed-loop control step per call, continuing from ``box`` (q, k)."""
+def _loop(
+    stack: Any, robot: Any, box: dict[str, Any], dt: float, steps: int
+) -> Callable[[], object]:
+    """``steps`` closed-loop control steps per call, continuing from ``box`` (q, k)."""
 
-    def step() -> object:
-        k = box["k"]
-        v = stack.solve(State(k * dt, box["q"]), dt)
-        box["q"] = box["q"] + dt * np.clip(v, -robot.v_max, robot.v_max)
-        box["k"] = k + 1
+    def cycle() -> object:
+        v = None
+        for _ in range(steps):
+            k = box["k"]
+            v = stack.solve(State(k * dt, box["q"]), dt)
+            box["q"] = box["q"] + dt * np.clip(v, -robot.v_max, robot.v_max)
+            box["k"] = k + 1
         return v
 
-    return step
+    return cycle
 
 
 def _warm_stack(n: int, solver: str) -> Any:
@@ -72,17 +82,18 @@ def _warm_stack(n: int, solver: str) -> Any:
     loop = HandStepped(run.simulation, State)
     stack = loop.stack
     servo = stack.task("servo")
-    warm = int((loop.start + 3.0) / loop.dt)
+    warm = servo.estimator.identification_pairs + int((loop.start + 2.0) / loop.dt)
     for _ in range(warm):
         loop.step()
     k = servo.estimator.redundant_directions.shape[1]
     print(f"chain{n} {solver}: {k} redundant directions latched after {warm} warm-up steps")
+    stack.latched = k  # type: ignore[attr-defined]
     # the warm state, for the timed stacks
     stack.box = {"q": loop.q.copy(), "k": loop.k}  # type: ignore[attr-defined]
     return stack
 
 
-def _steady(n: int, solver: str) -> dict[str, Callable[[], object]]:
+def _steady(n: int, solver: str) -> dict[str, Any]:
     """Closed-loop steps of the two timed stacks, built on the warmed-up tasks."""
     stack = _warm_stack(n, solver)
     # the levels themselves, unwrapped where the scenario made them switchable
@@ -90,13 +101,16 @@ def _steady(n: int, solver: str) -> dict[str, Callable[[], object]]:
     posture = getattr(stack.task("posture"), "inner", stack.task("posture"))
     robot = servo.sensor.features.robot
     dt = 0.02
-    out = {}
+    # one call is one check cycle (``refresh`` steps, the last with the check): a single
+    # step is bimodal, and the harness calibrates its repeats on one call
+    cycle = servo.estimator.refresh
+    out: dict[str, Any] = {"latched": stack.latched, "cycle": cycle}
     for label, levels in (
         ("servo + posture + limits", [servo, posture]),
         ("servo + limits", [servo]),
     ):
         timed = Stack(levels, limits=stack.limits, solver=solver, qp_solver=stack.qp_solver)
-        out[label] = _loop(timed, robot, stack.box, dt)
+        out[label] = _loop(timed, robot, stack.box, dt, cycle)
     return out
 
 
@@ -121,7 +135,7 @@ def main(rounds: int = 3) -> None:
                         best[label, n] = m
         for label in labels:
             for n in SIZES:
-                med, q1, q3 = best[label, n]
+                med, q1, q3 = (t / steps[n]["cycle"] for t in best[label, n])
                 bench.add(
                     f"chain{n}, {label}",
                     med,
@@ -129,7 +143,7 @@ def main(rounds: int = 3) -> None:
                     q3,
                     group=f"{solver}, {label}",
                     baseline=n == SIZES[0],
-                    note=f"n = {n}",
+                    note=f"n = {n}, {steps[n]['latched']} of {n - 3} latched",
                 )
     bench.write()
 
