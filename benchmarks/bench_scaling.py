@@ -15,10 +15,10 @@ A step is everything a controller does per sample, timed in closed loop
 forward kinematics and a projection), updates its estimator (the control estimate
 every step; every 5th step, the check: the nested window fits, their SVDs and the
 designed excitation's plan), then the stack resolves. The time reported is the mean
-step over one check cycle of 5 steps (a single step is bimodal: timed one at a time, the
-figures were not monotone in n). Before timing, each chain runs
-through its identification phase and 2 s more, so the steps timed are those of the
-operation the defaults reach. That is not the same state on every chain: chain7
+step over one check cycle of 5 steps (a single step is bimodal: timed one at a time,
+the figures were not monotone in n). Before timing, each chain runs through its
+identification phase and 2 s more, so the steps timed are those of the operation the
+defaults reach. That is not the same state on every chain: chain7
 latches its redundancy, the longer chains under the defaults latch nothing
 (docs/notes/discovery.md: their window's misfit is J's own change), so their servo
 still excites every trailing direction and the posture acts in no spared space. The
@@ -87,7 +87,6 @@ def _warm_stack(n: int, solver: str) -> Any:
         loop.step()
     k = servo.estimator.redundant_directions.shape[1]
     print(f"chain{n} {solver}: {k} redundant directions latched after {warm} warm-up steps")
-    stack.latched = k  # type: ignore[attr-defined]
     # the warm state, for the timed stacks
     stack.box = {"q": loop.q.copy(), "k": loop.k}  # type: ignore[attr-defined]
     return stack
@@ -104,7 +103,8 @@ def _steady(n: int, solver: str) -> dict[str, Any]:
     # one call is one check cycle (``refresh`` steps, the last with the check): a single
     # step is bimodal, and the harness calibrates its repeats on one call
     cycle = servo.estimator.refresh
-    out: dict[str, Any] = {"latched": stack.latched, "cycle": cycle}
+    latched = servo.estimator.redundant_directions.shape[1]
+    out: dict[str, Any] = {"latched": latched, "cycle": cycle}
     for label, levels in (
         ("servo + posture + limits", [servo, posture]),
         ("servo + limits", [servo]),
