@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "sparedof"
 # floor of each top-level module or subpackage; a module may import its own floor or lower
 FLOORS = {
     "errors": 0, "atomic": 0, "trajectories": 0, "checks": 0, "kernels": 0, "subspace": 0,
-    "measurement": 0,
+    "measurement": 0, "interrupts": 0,
     "robot": 1, "camera": 1, "estimation": 1, "log": 1, "faults": 1,
     "features": 2, "viz": 2, "plots": 2, "placement": 2, "imaging": 2, "limits": 2,
     "tasks": 3,

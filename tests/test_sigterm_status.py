@@ -1,9 +1,11 @@
-"""A SIGTERM always ends a command with status 143, whatever exception carried it out.
+"""A SIGTERM always ends a command with status 143, a Ctrl-C with 130, whatever
+exception carried it out.
 
-The handler raises ``_Terminated`` where the signal lands; inside a C extension's
-callback that can come back as another error (a CI run once saw a figure write,
-SIGTERM'd mid-write, end with status 1, "internal error"). Here a scenario file
-catches the termination and raises its own error, as such a library would.
+The handlers raise ``Terminated`` and ``KeyboardInterrupt`` where the signal lands;
+inside a C extension's callback that can come back as another error (CI runs saw a
+figure write, SIGTERM'd and later Ctrl-C'd mid-write, end with status 1, "internal
+error"). Here a scenario file catches the interrupt and raises its own error, as such
+a library would.
 """
 
 from __future__ import annotations
@@ -34,11 +36,21 @@ def _scenario(tmp_path: Path, send: str) -> str:
     return str(path)
 
 
-@pytest.mark.skipif(signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL, reason="handler set")
-def test_sigterm_turned_into_another_error_still_exits_143(tmp_path: Path, capsys) -> None:
-    assert main(["run", _scenario(tmp_path, "signal.raise_signal(signal.SIGTERM)")]) == 143
-    assert "terminated" in capsys.readouterr().err
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is put back
+DEFAULTS = {"SIGTERM": signal.SIG_DFL, "SIGINT": signal.default_int_handler}
+
+
+CASES = [("SIGTERM", 143, "terminated"), ("SIGINT", 130, "interrupted")]
+
+
+@pytest.mark.parametrize(("name", "status", "said"), CASES)
+def test_an_interrupt_turned_into_another_error_keeps_its_status(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, status: int, said: str
+) -> None:
+    if signal.getsignal(getattr(signal, name)) is not DEFAULTS[name]:
+        pytest.skip(f"someone else handles {name} here")
+    assert main(["run", _scenario(tmp_path, f"signal.raise_signal(signal.{name})")]) == status
+    assert said in capsys.readouterr().err
+    assert signal.getsignal(getattr(signal, name)) is DEFAULTS[name]  # the default is put back
 
 
 def test_without_sigterm_the_same_error_is_an_ordinary_failure(tmp_path: Path) -> None:

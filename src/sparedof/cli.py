@@ -11,7 +11,6 @@ import os
 import signal
 import sys
 from collections.abc import Sequence
-from typing import Any
 
 FORMAT_HELP = "figure formats, comma-separated: png, pdf, svg (default: png)"
 
@@ -138,23 +137,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0
 
-    previous = _terminate_like_ctrl_c()
-    _TERMINATION.clear()
-    try:
-        from sparedof import commands
+    from sparedof import interrupts
 
-        return int(getattr(commands, f"cmd_{args.command}")(args))
+    try:
+        with interrupts.handled():
+            try:
+                from sparedof import commands
+
+                return int(getattr(commands, f"cmd_{args.command}")(args))
+            except Exception as exc:
+                signum = interrupts.received()
+                if signum is None:
+                    raise
+                raise interrupts.exception_for(signum) from exc  # why: see that module
     except KeyboardInterrupt:
-        return _fail("interrupted", 130)
-    except _Terminated:
-        return _fail("terminated", 128 + signal.SIGTERM)
+        return _fail("interrupted", interrupts.exit_status(signal.SIGINT))
+    except interrupts.Terminated:
+        return _fail("terminated", interrupts.exit_status(signal.SIGTERM))
     except Exception as exc:
-        if _TERMINATION:  # SIGTERM raised inside a C call that re-raised it as another
-            return _fail("terminated", 128 + signal.SIGTERM)  # error (SystemError ...)
         return _failure(exc)
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
 
 def _failure(exc: Exception) -> int:
@@ -173,32 +174,6 @@ def _failure(exc: Exception) -> int:
         "(please report it; SPAREDOF_DEBUG=1 shows the traceback)",
         1,
     )
-
-
-class _Terminated(BaseException):
-    """SIGTERM, raised like Ctrl-C so that partial files are cleaned up on the way out."""
-
-
-#: Non-empty once SIGTERM was received during this command (the exit status is then
-#: 143 whatever the exception that carried it out: raised inside a C extension's
-#: callback, _Terminated can come back as another error; seen once in a CI run).
-_TERMINATION: list[int] = []
-
-
-def _on_sigterm(signum: int, frame: Any) -> None:
-    _TERMINATION.append(signum)
-    raise _Terminated()
-
-
-def _terminate_like_ctrl_c() -> Any:
-    """Turn SIGTERM into :class:`_Terminated` (main thread only). Returns the old handler."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        return None
-    if signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
-        return None
-    return signal.signal(signal.SIGTERM, _on_sigterm)
 
 
 def _one_line(exc: BaseException) -> str:

@@ -28,6 +28,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any, TextIO
 
+from sparedof import interrupts
 from sparedof.errors import SparedofError
 
 __all__ = ["Status", "run_jobs"]
@@ -193,6 +194,9 @@ def _finish(
     try:
         results[names[-1]] = jobs[names[-1]]()
     except Exception as exc:
+        signum = interrupts.received()
+        if signum is not None:  # an interrupt in another error's clothes: stop the children
+            raise interrupts.exception_for(signum) from exc
         error = exc
     for name in names[:-1]:
         pid, read_fd = children[name]
