@@ -32,7 +32,9 @@ Also: the time to detection (first check with the true count within 5°) and the
 RMS image error after the transient (px); and, from the controller's own evidence
 (``redundancy.status``, docs/summary.md), why the runs that were not right spared
 nothing (more) at the end, with the noise σ̂ its longest fit saw (px; noise-free,
-the model error a constant fit over the window cannot explain).
+the model error a constant fit over the window cannot explain). Per robot, how far the
+true null space turns in 1 s (median, degrees; ``sparedof.sim.null_turn``): where it
+turns more than 5° in the time the shortest fit takes, no window test can be right.
 """
 
 from __future__ import annotations
@@ -167,6 +169,7 @@ def _rows_of(label: str, rec: Mapping[str, Any]) -> list[dict[str, Any]]:
                 "right_at_s": red.get("first_right_s"),
                 "first_detection_s": red.get("first_detection_s"),
                 "rms_px": summary.get("rms_image_error_px"),
+                "turn_deg": red.get("true_null_turn_deg"),
                 "why": (red.get("status") or {}).get("reason"),
                 "noise_hat_px": (red.get("status") or {}).get("evidence_noise_px"),
             }
@@ -197,9 +200,11 @@ def per_sensor_table(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 def per_robot_table(rows: Sequence[Mapping[str, Any]]) -> str:
-    """Markdown: per robot, per sensor ``right/wrong/none/partial``; truth; median RMS."""
+    """Markdown: per robot, per sensor ``right/wrong/none/partial``; truth; median RMS;
+    the median turn of the true null space in 1 s (deg, the simulator's)."""
     sensors = [s for s, _, _ in SENSORS if any(r["sensor"] == s for r in rows)]
     head = ["robot", "true count", *sensors, "median worst angle (deg)", "median RMS (px)"]
+    head += ["truth's turn in 1 s (deg)"]
     lines = ["| " + " | ".join(head) + " |", "|---|" + "---:|" * (len(head) - 1)]
     for robot in dict.fromkeys(r["robot"] for r in rows):
         sel = [r for r in rows if r["robot"] == robot]
@@ -212,6 +217,7 @@ def per_robot_table(rows: Sequence[Mapping[str, Any]]) -> str:
         cells += [
             _median([r.get("worst_deg") for r in sel], 1),
             _median([r.get("rms_px") for r in sel]),
+            _median([r.get("turn_deg") for r in sel], 1),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

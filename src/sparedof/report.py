@@ -175,6 +175,9 @@ _WATCHED = (
     "max_latched_count",
     "over_count",
     "first_right_s",
+    "true_null_turn_deg",  # how fast the truth turns (sparedof.sim.null_turn)
+    "true_null_turn_p90_deg",
+    "true_null_turn_horizon_s",
 )
 
 

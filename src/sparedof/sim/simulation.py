@@ -40,6 +40,7 @@ from sparedof.errors import (
 from sparedof.log import Detection, Log, LogRecorder
 from sparedof.sim.events import Event, JointFault, JointRepair, Schedule, describe, pop_due
 from sparedof.sim.latch_watch import LatchWatch
+from sparedof.sim.null_turn import NullTurn
 from sparedof.sim.plant import Plant
 from sparedof.sim.progress import Progress
 from sparedof.sim.truth import (
@@ -199,6 +200,7 @@ class Simulation:
         queue = self._schedule.pending()
         seen = {t.name: len(t.detections) for t in tasks}
         watch = LatchWatch(tasks, self.truth)  # the truth's view while latched, reports only
+        turn = NullTurn(tasks, self.truth)  # how fast the truth's null space turns, reports only
         wall0 = time.perf_counter()
         stopped: str | None = None
         for k in range(steps):
@@ -215,6 +217,7 @@ class Simulation:
             rec.record(t, plant.q, cmd, metrics)
             _record_detections(rec, tasks, seen, k, t)
             self._watch(watch, k, State(t, plant.q), plant)
+            turn.observe(k, State(t, plant.q), ~plant.faulty if plant.any_faulty else None)
             plant.move(cmd, dt)
             if live is not None and k % live_every == 0:
                 self._show(live, plant.q, t)
@@ -224,7 +227,7 @@ class Simulation:
                     time.sleep(ahead)
             bar.update(k + 1)
         bar.close()
-        return self._finish(rec, tasks, wall0, stopped, watch, plant.faulty)
+        return self._finish(rec, tasks, wall0, stopped, (watch, turn), plant.faulty)
 
     # ------------------------------------------------------------------ one step
     def _apply(self, due: list[Event], plant: Plant) -> None:
@@ -282,7 +285,7 @@ class Simulation:
         tasks: list[Task],
         wall0: float,
         stopped: str | None,
-        watch: LatchWatch,
+        truth_views: tuple[LatchWatch, NullTurn],
         faulty: np.ndarray,
     ) -> Log:
         log = rec.finish()
@@ -293,8 +296,9 @@ class Simulation:
             log.meta["final"] = final_subspaces(
                 tasks, self.truth, last, spared=spared_by_levels(self.stack), moving=~faulty
             )
-            for name, checks in watch.results().items():
-                log.meta["final"].setdefault(name, {}).update(checks)
+            for view in truth_views:
+                for name, checks in view.results().items():
+                    log.meta["final"].setdefault(name, {}).update(checks)
         if stopped is not None:
             log.meta["stopped"] = stopped
         return log
