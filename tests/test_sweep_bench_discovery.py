@@ -49,3 +49,24 @@ def test_why_table_counts_the_end_reasons_of_the_runs_not_right() -> None:
     assert lines[0] == "| robot | not right | why, at the end (runs) | σ̂ 0 | σ̂ 0.1 px |"
     assert lines[2] == "| arm | 3 | insufficient excitation 2, no evidence yet 1 | 1.00 | 0.50 |"
     assert len(lines) == 3  # no row for the paper's gap detector
+
+
+def test_per_robot_table_gives_the_classes_and_the_truths_turn() -> None:
+    """Per sensor the right/wrong/none/partial counts; the median worst angle, RMS and
+    turn of the true null space in 1 s over the robot's runs ("-" without any)."""
+    from benchmarks.bench_discovery import per_robot_table
+
+    def row(robot: str, cls: str, sensor: str, turn: float | None, worst: float | None):
+        return {"robot": robot, "sensor": sensor, "class": cls, "true_count": 2,
+                "worst_deg": worst, "rms_px": 1.5, "turn_deg": turn}  # fmt: skip
+
+    rows = [
+        row("arm", "right", "0", 0.4, 2.0),
+        row("arm", "none", "0", 0.8, None),
+        row("arm", "wrong", "0.1 px", 1.2, 12.0),
+        row("snake", "none", "0", None, None),
+    ]
+    lines = per_robot_table(rows).splitlines()
+    assert lines[0].endswith("| median RMS (px) | truth's turn in 1 s (deg) |")
+    assert lines[2] == "| arm | 2 | 1/0/1/0 | 0/1/0/0 | 7.0 | 1.50 | 0.8 |"
+    assert lines[3] == "| snake | 2 | 0/0/1/0 | - | - | 1.50 | - |"
