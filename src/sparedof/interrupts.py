@@ -6,9 +6,8 @@ partial files on the way out. Python runs a signal's handler between bytecodes; 
 that is inside a C extension's callback (a figure's renderer, a solver), the extension
 may turn the exception into one of its own (``SystemError``, ``RuntimeError`` ...).
 Each handler therefore also records its signal: :func:`received` tells whoever catches
-that other error that it was an interrupt, and :func:`exception_for` gives it back its kind.
-CI runs saw both: a figure write ended by SIGTERM, later one ended by Ctrl-C, exited
-with status 1 ("internal error") instead of 143 and 130.
+that other error that it was an interrupt, and :func:`exception_for` gives it back its kind
+(docs/architecture.md, "Output paths").
 """
 
 from __future__ import annotations
