@@ -59,6 +59,7 @@ def test_quick_run_writes_out_bench_and_leaves_results_md_alone(
         "bench_noise",
         "bench_sweep",
         "discovery_quick",
+        "truth_turn",
     ],
 )
 def test_each_study_prints_its_own_help(name: str, capsys: pytest.CaptureFixture[str]) -> None:
