@@ -1,8 +1,10 @@
-"""Shared fixtures: the two robots (built once per session) and a seeded generator."""
+"""Shared fixtures: the two robots (built once per session), a seeded generator, and
+Python's default handlers of Ctrl-C and SIGTERM for one test."""
 
 from __future__ import annotations
 
 import signal
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -33,3 +35,16 @@ def panda() -> Robot:
 def rng() -> np.random.Generator:
     """A freshly seeded generator per test, so tests do not depend on their order."""
     return np.random.default_rng(20261212)
+
+
+@pytest.fixture
+def default_signal_handlers() -> Iterator[None]:
+    """SIGINT and SIGTERM on Python's defaults for the test, put back after it (a test
+    runner or an embedding program may have its own; sparedof only replaces defaults)."""
+    defaults = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: signal.SIG_DFL}
+    previous = {signum: signal.signal(signum, handler) for signum, handler in defaults.items()}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)

@@ -64,6 +64,7 @@ def test_jobs_run_in_forked_children_and_bring_back_results_and_errors(
     assert run_jobs({"a": lambda: os.getpid(), "b": lambda: 2}) == {"a": os.getpid(), "b": 2}
 
 
+@pytest.mark.usefixtures("default_signal_handlers")
 def test_an_interrupt_in_another_errors_clothes_stops_the_children(tmp_path: Path) -> None:
     """The job run here catches Ctrl-C and raises its own error (as a C extension's
     callback can): the children are stopped, not waited for, and Ctrl-C goes on."""
@@ -83,8 +84,6 @@ def test_an_interrupt_in_another_errors_clothes_stops_the_children(tmp_path: Pat
         except KeyboardInterrupt as exc:
             raise RuntimeError("a library's own error") from exc
 
-    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
-        pytest.skip("someone else handles SIGINT here")
     with pytest.raises(KeyboardInterrupt), interrupts.handled():
         run_jobs({"child": child, "here": here})
     assert not finished.exists()

@@ -42,12 +42,11 @@ DEFAULTS = {"SIGTERM": signal.SIG_DFL, "SIGINT": signal.default_int_handler}
 CASES = [("SIGTERM", 143, "terminated"), ("SIGINT", 130, "interrupted")]
 
 
+@pytest.mark.usefixtures("default_signal_handlers")
 @pytest.mark.parametrize(("name", "status", "said"), CASES)
 def test_an_interrupt_turned_into_another_error_keeps_its_status(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, status: int, said: str
 ) -> None:
-    if signal.getsignal(getattr(signal, name)) is not DEFAULTS[name]:
-        pytest.skip(f"someone else handles {name} here")
     assert main(["run", _scenario(tmp_path, f"signal.raise_signal(signal.{name})")]) == status
     assert said in capsys.readouterr().err
     assert signal.getsignal(getattr(signal, name)) is DEFAULTS[name]  # the default is put back

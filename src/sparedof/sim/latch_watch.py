@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.sim.truth import TaskTruth, true_null_space
+from sparedof.sim.truth import TaskTruth, true_null_space, with_features
 from sparedof.subspace import largest_angle_deg
 from sparedof.tasks.base import State, Task
 
@@ -65,11 +65,7 @@ class LatchWatch:
         self, tasks: Sequence[Task], truth: Mapping[str, TaskTruth], every: int = 5
     ) -> None:
         self.every = max(1, int(every))
-        self._items = [
-            _Watched(task, truth[task.name].features)
-            for task in tasks
-            if task.name in truth and truth[task.name].features is not None
-        ]
+        self._items = [_Watched(task, features) for task, features in with_features(tasks, truth)]
 
     def observe(
         self,

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from sparedof.sim.truth import TaskTruth, true_null_space
+from sparedof.sim.truth import TaskTruth, true_null_space, with_features
 from sparedof.subspace import largest_angle_deg
 from sparedof.tasks.base import State, Task
 
@@ -57,11 +57,7 @@ class NullTurn:
     ) -> None:
         self.horizon_s = float(horizon_s)
         self.every = max(1, int(every))
-        self._items = [
-            _Turning(task.name, truth[task.name].features)
-            for task in tasks
-            if task.name in truth and truth[task.name].features is not None
-        ]
+        self._items = [_Turning(task.name, feats) for task, feats in with_features(tasks, truth)]
 
     def observe(self, k: int, state: State, moving: np.ndarray | None = None) -> None:
         """Sample at step k (``state``: t s, q); after a joint fault, ``moving`` (n,) bool

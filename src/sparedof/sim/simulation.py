@@ -216,8 +216,9 @@ class Simulation:
             metrics = self._metrics(tasks, plant.q, t) if rec.next_kept else None
             rec.record(t, plant.q, cmd, metrics)
             _record_detections(rec, tasks, seen, k, t)
-            self._watch(watch, k, State(t, plant.q), plant)
-            turn.observe(k, State(t, plant.q), ~plant.faulty if plant.any_faulty else None)
+            now = State(t, plant.q)  # the truth's views, for reports only
+            self._watch(watch, k, now, plant)
+            turn.observe(k, now, ~plant.faulty if plant.any_faulty else None)
             plant.move(cmd, dt)
             if live is not None and k % live_every == 0:
                 self._show(live, plant.q, t)

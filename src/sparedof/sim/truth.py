@@ -9,7 +9,7 @@ space beside the detected one (``log.meta["final"]``, the reports' null-space an
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -184,6 +184,15 @@ def _feasibility(J: np.ndarray, needs: int, level_sv: np.ndarray, damping: float
     reached = float(level_sv[r - 1]) if level_sv.size >= r else 0.0
     ratio = min(1.0, reached / float(sv[r - 1]))
     return {"feasibility": ratio, "feasible": bool(ratio >= FEASIBLE_RATIO)}
+
+
+def with_features(tasks: Sequence[Task], truth: Mapping[str, TaskTruth]) -> list[tuple[Task, Any]]:
+    """(task, its true features) for each task whose truth has features, in stack order."""
+    return [
+        (task, truth[task.name].features)
+        for task in tasks
+        if task.name in truth and truth[task.name].features is not None
+    ]
 
 
 def true_null_space(J: np.ndarray, moving: np.ndarray | None = None) -> np.ndarray:
